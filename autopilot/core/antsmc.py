@@ -1,0 +1,89 @@
+"""Adaptive non-singular terminal sliding mode controller, eqs. (24)-(28).
+
+Read with ERRATA 6 (tau = M J^-1 (eta_ddot_d - f + delta - u_a)), 9 (second branch of (28) as
+printed), 10 (K1 initial values), 14 (gains) and 15 (wrapped angle errors). The class keeps
+the adaptive gain K1 as its only state; time, states, reference and gains are pushed in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.core.angles import wrap_to_pi
+from autopilot.core.model import J, Vec, VehicleModel
+from autopilot.core.reference import Reference
+
+
+@dataclass(frozen=True)
+class AntsmcGains:
+    """Per-axis gains in the order x, y, z, phi, theta, psi (section 4.1, ERRATA 14)."""
+
+    alpha: Vec  # sliding surface (24), > 0
+    beta: Vec  # exponent of (24), 1 < beta < 2
+    K2: Vec  # proportional reaching gain (27), > 0
+    k_alpha: Vec  # adaptation rate (28), > 0
+    mu: Vec  # sliding-loss threshold (28), > 0
+    K_min: Vec  # lower gain bound (28), > 0
+    K1_0: Vec  # initial adaptive gain (ERRATA 10)
+
+
+def sig(x: Vec, a: Vec | float) -> Vec:
+    """sig(x)^a = sign(x) |x|^a."""
+    return np.sign(x) * np.abs(x) ** a
+
+
+def tracking_errors(eta: Vec, eta_dot: Vec, ref: Reference) -> tuple[Vec, Vec]:
+    """e = eta_d - eta (angles wrapped, ERRATA 15) and e_dot = eta_dot_d - eta_dot."""
+    e = ref.eta - eta
+    e[3:] = wrap_to_pi(e[3:])
+    return e, ref.eta_dot - eta_dot
+
+
+def sliding_surface(gains: AntsmcGains, e: Vec, e_dot: Vec) -> Vec:
+    """s = e + alpha sig(e_dot)^beta, eq. (24)."""
+    return e + gains.alpha * sig(e_dot, gains.beta)
+
+
+def control_tau(
+    model: VehicleModel, gains: AntsmcGains, eta: Vec, nu: Vec, ref: Reference, K1: Vec
+) -> tuple[Vec, Vec]:
+    """tau of eqs. (26)-(27) with ERRATA 6, and s of eq. (24), for a given K1."""
+    eta_dot = J(eta) @ nu
+    e, e_dot = tracking_errors(eta, eta_dot, ref)
+    s = sliding_surface(gains, e, e_dot)
+    delta = sig(e_dot, 2.0 - gains.beta) / (gains.alpha * gains.beta)  # delta of (26)
+    rho = sig(s, 0.5)
+    u_a = -K1 * rho - gains.K2 * s  # eq. (27)
+    f, G = model.inertial_dynamics(eta, nu)
+    # eq. (26) with g(chi)^-1 = G^-1 = M J^-1 (ERRATA 6); solve instead of forming the inverse.
+    tau = np.linalg.solve(G, ref.eta_ddot - f + delta - u_a)
+    return tau, s
+
+
+def K1_rate(gains: AntsmcGains, K1: Vec, s: Vec) -> Vec:
+    """Adaptation law (28), the second branch as printed (ERRATA 9)."""
+    above = K1 > gains.K_min
+    return np.where(above, gains.k_alpha * np.sign(np.abs(s) - gains.mu), gains.K_min)
+
+
+class Antsmc:
+    """ANTSMC with its adaptive gain as state. ``update`` returns tau for one step of dt."""
+
+    name = "antsmc"
+
+    def __init__(self, model: VehicleModel, gains: AntsmcGains) -> None:
+        self.model = model
+        self.gains = gains
+        self.K1 = np.array(gains.K1_0, dtype=float)  # K1 for the next step
+        self.K1_k = self.K1.copy()  # K1 used by the last update (logged at t_k)
+        self.s = np.zeros(6)  # s of the last update
+
+    def update(self, eta: Vec, nu: Vec, ref: Reference, dt: float, saturated: bool = False) -> Vec:
+        """tau from K1[k]; then K1[k+1] = K1[k] + dt K1_dot (forward Euler, as the plant)."""
+        tau, s = control_tau(self.model, self.gains, eta, nu, ref, self.K1)
+        self.s = s
+        self.K1_k = self.K1
+        self.K1 = self.K1 + dt * K1_rate(self.gains, self.K1, s)
+        return tau

@@ -1,0 +1,69 @@
+"""The plant as a pure function and its integrators (STYLE 5; ERRATA 7, 13).
+
+``nu_dot`` is eq. (19): M nu_dot + C_RB(nu) nu + C_A(nu_r) nu_r + D(nu_r) nu_r + g(eta) = tau,
+with the body-frame current nu_c = [R^T v_c,NED; 0, 0, 0] and nu_r = nu - nu_c (ERRATA 7).
+The current is held constant over one integration step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from autopilot.core.model import J, Vec, VehicleModel, rotation_matrix
+
+
+def body_current(eta: Vec, vc_ned: Vec) -> Vec:
+    """nu_c = [R(Theta)^T v_c,NED; 0 0 0] (ERRATA 7); irrotational current."""
+    nu_c = np.zeros(6)
+    nu_c[:3] = rotation_matrix(eta[3], eta[4], eta[5]).T @ vc_ned
+    return nu_c
+
+
+def nu_dot(model: VehicleModel, eta: Vec, nu: Vec, tau: Vec, vc_ned: Vec) -> Vec:
+    """Body acceleration, eq. (19) with ERRATA 7."""
+    nu_r = nu - body_current(eta, vc_ned)
+    hydro = (
+        model.C_RB(nu) @ nu
+        + model.C_A(nu_r) @ nu_r
+        + model.damping_diag(nu_r) * nu_r
+        + model.g(eta)
+    )
+    return model.M_inv @ (tau - hydro)
+
+
+def eta_dot(eta: Vec, nu: Vec) -> Vec:
+    """Kinematics, eq. (1)."""
+    return J(eta) @ nu
+
+
+Integrator = Callable[[VehicleModel, Vec, Vec, Vec, Vec, float], tuple[Vec, Vec]]
+
+
+def step_euler(
+    model: VehicleModel, eta: Vec, nu: Vec, tau: Vec, vc_ned: Vec, dt: float
+) -> tuple[Vec, Vec]:
+    """Forward Euler exactly as ERRATA 13: both eta and nu advanced from step k values."""
+    return eta + dt * eta_dot(eta, nu), nu + dt * nu_dot(model, eta, nu, tau, vc_ned)
+
+
+def step_rk4(
+    model: VehicleModel, eta: Vec, nu: Vec, tau: Vec, vc_ned: Vec, dt: float
+) -> tuple[Vec, Vec]:
+    """Classical fourth-order Runge-Kutta on x = (eta, nu), tau and v_c held over the step."""
+
+    def f(e: Vec, n: Vec) -> tuple[Vec, Vec]:
+        return eta_dot(e, n), nu_dot(model, e, n, tau, vc_ned)
+
+    k1e, k1n = f(eta, nu)
+    k2e, k2n = f(eta + 0.5 * dt * k1e, nu + 0.5 * dt * k1n)
+    k3e, k3n = f(eta + 0.5 * dt * k2e, nu + 0.5 * dt * k2n)
+    k4e, k4n = f(eta + dt * k3e, nu + dt * k3n)
+    return (
+        eta + dt / 6.0 * (k1e + 2.0 * k2e + 2.0 * k3e + k4e),
+        nu + dt / 6.0 * (k1n + 2.0 * k2n + 2.0 * k3n + k4n),
+    )
+
+
+INTEGRATORS: dict[str, Integrator] = {"euler": step_euler, "rk4": step_rk4}

@@ -1,0 +1,56 @@
+"""Reference trajectories eta_d(t) with analytic first and second derivatives."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.core.model import Vec
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Desired pose and its derivatives in the inertial frame (chi_1,d, chi_2,d, chi_2,d_dot)."""
+
+    eta: Vec
+    eta_dot: Vec
+    eta_ddot: Vec
+
+
+ReferenceFn = Callable[[float], Reference]
+
+
+def paper_helix(t: float) -> Reference:
+    """Eq. (29) completed by ERRATA 11: x = 2 sin(t/4) + 0.5, y = 2 cos(t/4), z = 2 sin(t/80) + 0.5."""
+    s4, c4 = math.sin(t / 4.0), math.cos(t / 4.0)
+    s80, c80 = math.sin(t / 80.0), math.cos(t / 80.0)
+    eta = np.array([2.0 * s4 + 0.5, 2.0 * c4, 2.0 * s80 + 0.5, 0.0, 0.0, 0.0])
+    eta_dot = np.array([0.5 * c4, -0.5 * s4, c80 / 40.0, 0.0, 0.0, 0.0])
+    eta_ddot = np.array([-0.125 * s4, -0.125 * c4, -s80 / 3200.0, 0.0, 0.0, 0.0])
+    return Reference(eta, eta_dot, eta_ddot)
+
+
+def hold(eta0: Vec) -> ReferenceFn:
+    """Hold a fixed pose (station keeping)."""
+    pose = np.array(eta0, dtype=float)
+    zero = np.zeros(6)
+
+    def ref(t: float) -> Reference:
+        return Reference(pose, zero, zero)
+
+    return ref
+
+
+def trajectory(name: str, eta0: Vec) -> ReferenceFn:
+    """Look up a named trajectory; ``eta0`` is the initial pose (used by ``hold``)."""
+    if name == "paper-helix":
+        return paper_helix
+    if name == "hold":
+        return hold(eta0)
+    raise ValueError(f"unknown trajectory {name!r} (known: {', '.join(TRAJECTORIES)})")
+
+
+TRAJECTORIES = ("paper-helix", "hold")

@@ -1,0 +1,64 @@
+"""Build the core's frozen configuration objects from a ParamSet (STYLE 2: pushed in)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from autopilot.core.allocation import ThrusterGeometry
+from autopilot.core.antsmc import AntsmcGains
+from autopilot.core.currents import CurrentModel, CurrentParams
+from autopilot.core.model import VehicleModel
+from autopilot.core.pid import PidGains
+from autopilot.vehicle.param_registry import ParamSet
+
+
+def vehicle_model(p: ParamSet) -> VehicleModel:
+    return VehicleModel(
+        mass=p["MDL_MASS"],
+        inertia=(p["MDL_IXX"], p["MDL_IYY"], p["MDL_IZZ"]),
+        added_mass=(p["MDL_XUDOT"], p["MDL_YVDOT"], p["MDL_ZWDOT"],
+                    p["MDL_KPDOT"], p["MDL_MQDOT"], p["MDL_NRDOT"]),
+        lin_damping=(p["MDL_XU"], p["MDL_YV"], p["MDL_ZW"], p["MDL_KP"], p["MDL_MQ"], p["MDL_NR"]),
+        quad_damping=(p["MDL_XUU"], p["MDL_YVV"], p["MDL_ZWW"],
+                      p["MDL_KPP"], p["MDL_MQQ"], p["MDL_NRR"]),
+        weight=p["MDL_WEIGHT"],
+        buoyancy=p["MDL_BUOY"],
+        r_bz=p["MDL_RBZ"],
+    )
+
+
+def thruster_geometry(p: ParamSet) -> ThrusterGeometry:
+    return ThrusterGeometry(
+        delta=math.radians(p["THR_DELTA"]),
+        alpha=math.radians(p["THR_ALPHA"]),
+        gamma=math.radians(p["THR_GAMMA"]),
+        r_hx=p["THR_RHX"],
+        r_hy=p["THR_RHY"],
+        r_hz=p["THR_RHZ"],
+        r_vy=p["THR_RVY"],
+        thrust_max=p["THR_MAX"],
+    )
+
+
+def antsmc_gains(p: ParamSet) -> AntsmcGains:
+    def a(prefix: str) -> np.ndarray:
+        return np.array(p.axes(prefix))
+
+    return AntsmcGains(
+        alpha=a("ASMC_ALPHA"), beta=a("ASMC_BETA"), K2=a("ASMC_K2"), k_alpha=a("ASMC_KA"),
+        mu=a("ASMC_MU"), K_min=a("ASMC_KMIN"), K1_0=a("ASMC_K10"),
+    )
+
+
+def pid_gains(p: ParamSet) -> PidGains:
+    return PidGains(Kp=np.array(p.axes("PID_KP")), Ki=np.array(p.axes("PID_KI")),
+                    Kd=np.array(p.axes("PID_KD")))
+
+
+def current_params(p: ParamSet) -> CurrentParams:
+    return CurrentParams(
+        model=CurrentModel(int(p["CUR_MODEL"])), mu=p["CUR_MU"], kappa=p["CUR_KAPPA"],
+        sigma=p["CUR_SIGMA"], alpha_c=p["CUR_ALPHA"], beta_c=p["CUR_BETA"],
+    )

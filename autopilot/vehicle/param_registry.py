@@ -1,0 +1,190 @@
+"""The parameter registry: one schema per parameter (STYLE 3).
+
+Every parameter has a name of at most 16 characters with a group prefix, a default, an
+inclusive range, a unit and a description. Values are float (they travel as MAVLink REAL32);
+enumerations list their values. The same table backs ``params/*.parm`` files, the MAVLink
+parameter protocol and the generated reference in ``params/README.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass, field
+
+AXES = ("X", "Y", "Z", "PHI", "THETA", "PSI")
+GROUPS = {
+    "MDL": "vehicle model, Table 1 of the paper",
+    "THR": "thruster geometry and limits, eq. (10)",
+    "ASMC": "ANTSMC gains, section 4.1 (ERRATA 9, 10, 14)",
+    "PID": "computed-torque PID baseline",
+    "CUR": "water current model, eqs. (16)-(18) (ERRATA 8)",
+    "SIM": "simulation settings",
+}
+NAME_MAX = 16
+
+
+class ParamError(ValueError):
+    """A parameter name or value that the registry rejects."""
+
+
+@dataclass(frozen=True)
+class ParamDef:
+    name: str
+    default: float
+    min: float
+    max: float
+    unit: str
+    description: str
+    values: Mapping[int, str] = field(default_factory=dict)  # enumerations
+
+    @property
+    def group(self) -> str:
+        return self.name.split("_", 1)[0]
+
+    def check(self, value: float) -> float:
+        """Return value as float if it is allowed, else raise ParamError naming the problem."""
+        v = float(value)
+        if not math.isfinite(v):
+            raise ParamError(f"{self.name}: value {value!r} is not a finite number")
+        if not self.min <= v <= self.max:
+            raise ParamError(
+                f"{self.name}: value {v:g} is out of range [{self.min:g}, {self.max:g}] {self.unit}"
+            )
+        if self.values and v not in self.values:
+            allowed = ", ".join(f"{k}={n}" for k, n in self.values.items())
+            raise ParamError(f"{self.name}: value {v:g} is not one of {allowed}")
+        return v
+
+
+def _p(name: str, default: float, lo: float, hi: float, unit: str, desc: str,
+       values: Mapping[int, str] | None = None) -> ParamDef:
+    return ParamDef(name, float(default), float(lo), float(hi), unit, desc, dict(values or {}))
+
+
+def _axes(prefix: str, defaults: Iterable[float], lo: float, hi: float, unit: str | tuple[str, ...],
+          desc: str) -> list[ParamDef]:
+    units = unit if isinstance(unit, tuple) else (unit,) * 6
+    return [_p(f"{prefix}_{ax}", d, lo, hi, u, f"{desc} ({ax.lower()})")
+            for ax, d, u in zip(AXES, defaults, units, strict=True)]
+
+
+_LIN = ("m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s")
+
+_DEFS: list[ParamDef] = [
+    # --- vehicle model, Table 1 (ERRATA 1: added masses are magnitudes; ERRATA 3: signs as printed)
+    _p("MDL_MASS", 24.0, 0.1, 1000.0, "kg", "rigid-body mass m"),
+    _p("MDL_IXX", 0.9, 1e-4, 1000.0, "kg m^2", "moment of inertia about body x"),
+    _p("MDL_IYY", 1.75, 1e-4, 1000.0, "kg m^2", "moment of inertia about body y"),
+    _p("MDL_IZZ", 1.43, 1e-4, 1000.0, "kg m^2", "moment of inertia about body z"),
+    _p("MDL_XUDOT", 16.8374, 0.0, 1000.0, "kg", "added mass |X_udot| (surge)"),
+    _p("MDL_YVDOT", 20.2748, 0.0, 1000.0, "kg", "added mass |Y_vdot| (sway)"),
+    _p("MDL_ZWDOT", 35.318, 0.0, 1000.0, "kg", "added mass |Z_wdot| (heave)"),
+    _p("MDL_KPDOT", 0.2165, 0.0, 1000.0, "kg m^2", "added inertia |K_pdot| (roll)"),
+    _p("MDL_MQDOT", 0.6869, 0.0, 1000.0, "kg m^2", "added inertia |M_qdot| (pitch)"),
+    _p("MDL_NRDOT", 0.6157, 0.0, 1000.0, "kg m^2", "added inertia |N_rdot| (yaw)"),
+    _p("MDL_XU", -0.3431, -1000.0, 1000.0, "N s/m", "linear damping X_u"),
+    _p("MDL_YV", 0.0518, -1000.0, 1000.0, "N s/m", "linear damping Y_v"),
+    _p("MDL_ZW", -0.5841, -1000.0, 1000.0, "N s/m", "linear damping Z_w"),
+    _p("MDL_KP", 0.0064, -1000.0, 1000.0, "N m s", "linear damping K_p"),
+    _p("MDL_MQ", 0.04, -1000.0, 1000.0, "N m s", "linear damping M_q"),
+    _p("MDL_NR", -0.1063, -1000.0, 1000.0, "N m s", "linear damping N_r"),
+    _p("MDL_XUU", -111.7397, -10000.0, 0.0, "N s^2/m^2", "quadratic damping X_|u|u"),
+    _p("MDL_YVV", -44.4058, -10000.0, 0.0, "N s^2/m^2", "quadratic damping Y_|v|v"),
+    _p("MDL_ZWW", -157.1951, -10000.0, 0.0, "N s^2/m^2", "quadratic damping Z_|w|w"),
+    _p("MDL_KPP", -0.4634, -10000.0, 0.0, "N m s^2", "quadratic damping K_|p|p"),
+    _p("MDL_MQQ", -0.2902, -10000.0, 0.0, "N m s^2", "quadratic damping M_|q|q"),
+    _p("MDL_NRR", -2.2897, -10000.0, 0.0, "N m s^2", "quadratic damping N_|r|r"),
+    _p("MDL_WEIGHT", 235.44, 0.0, 100000.0, "N", "weight W"),
+    _p("MDL_BUOY", 245.0, 0.0, 100000.0, "N", "buoyancy B"),
+    _p("MDL_RBZ", -0.10726, -10.0, 10.0, "m", "centre of buoyancy below the centre of mass, r_b,z"),
+    # --- thrusters, eq. (10) (ERRATA 12)
+    _p("THR_DELTA", 24.81, 0.0, 180.0, "deg", "horizontal thruster angle delta"),
+    _p("THR_ALPHA", 75.92, 0.0, 180.0, "deg", "horizontal thruster angle alpha"),
+    _p("THR_GAMMA", 105.0, 0.0, 180.0, "deg", "horizontal thruster angle gamma"),
+    _p("THR_RHX", 0.1867, 0.0, 10.0, "m", "horizontal thruster lever arm r_hx"),
+    _p("THR_RHY", 0.2347, 0.0, 10.0, "m", "horizontal thruster lever arm r_hy"),
+    _p("THR_RHZ", 0.0175, 0.0, 10.0, "m", "horizontal thruster lever arm r_hz"),
+    _p("THR_RVY", 0.2384, 0.0, 10.0, "m", "vertical thruster lever arm r_vy"),
+    _p("THR_MAX", 35.0, 0.1, 1000.0, "N", "thrust limit of every thruster, |T_i| <= THR_MAX"),
+    # --- ANTSMC, section 4.1 (ERRATA 14)
+    *_axes("ASMC_ALPHA", (1.8, 1.8, 1.8, 1.0, 1.0, 1.0), 1e-3, 100.0, "s^beta",
+           "sliding surface gain alpha, eq. (24)"),
+    *_axes("ASMC_BETA", (1.5, 1.5, 1.5, 1.5, 1.4, 1.4), 1.001, 1.999, "-",
+           "sliding surface exponent beta, 1 < beta < 2, eq. (24)"),
+    *_axes("ASMC_K2", (0.8, 0.8, 0.3, 1.0, 1.0, 1.0), 1e-6, 1000.0, "1/s",
+           "proportional reaching gain K2, eq. (27)"),
+    *_axes("ASMC_KA", (0.1, 0.1, 0.1, 2.2, 0.3, 1.7), 1e-6, 1000.0, "1/s",
+           "adaptation rate k_alpha, eq. (28)"),
+    *_axes("ASMC_MU", (0.001,) * 6, 1e-9, 10.0, "m or rad",
+           "sliding-loss threshold mu, eq. (28)"),
+    *_axes("ASMC_KMIN", (0.01, 0.01, 0.01, 6.0, 1.2, 7.0), 1e-6, 1000.0, "-",
+           "adaptive gain lower bound K_min, eq. (28)"),
+    *_axes("ASMC_K10", (1.4, 0.01, 0.01, 6.0, 1.2, 7.0), 0.0, 1000.0, "-",
+           "initial adaptive gain K1(0) (ERRATA 10)"),
+    # --- PID baseline: closed-loop poles at -w triple, Kd = 3w, Kp = 3w^2, Ki = w^3
+    #     (w = 1 rad/s for position, 2 rad/s for attitude)
+    *_axes("PID_KP", (3.0, 3.0, 3.0, 12.0, 12.0, 12.0), 0.0, 1e4, "1/s^2",
+           "computed-torque proportional gain"),
+    *_axes("PID_KI", (1.0, 1.0, 1.0, 8.0, 8.0, 8.0), 0.0, 1e4, "1/s^3",
+           "computed-torque integral gain"),
+    *_axes("PID_KD", (3.0, 3.0, 3.0, 6.0, 6.0, 6.0), 0.0, 1e4, "1/s",
+           "computed-torque derivative gain"),
+    # --- water current, eqs. (16)-(18) (ERRATA 8)
+    _p("CUR_MODEL", 2, 0, 2, "-", "water current model", {0: "off", 1: "constant", 2: "paper"}),
+    _p("CUR_MU", 0.05, 0.0, 100.0, "1/s", "Gauss-Markov decay rate mu, eq. (16)"),
+    _p("CUR_KAPPA", 0.5, -10.0, 10.0, "m/s", "mean current speed kappa, eq. (17)"),
+    _p("CUR_SIGMA", 1.0, 0.0, 100.0, "m/s^2", "standard deviation of the white noise w_k"),
+    _p("CUR_ALPHA", 0.2617, -math.pi, math.pi, "rad", "current direction angle alpha_c, eq. (18)"),
+    _p("CUR_BETA", 0.6108, -math.pi, math.pi, "rad", "current direction angle beta_c, eq. (18)"),
+    # --- simulation
+    _p("SIM_DT", 0.01, 1e-4, 1.0, "s", "fixed integration and control step"),
+    _p("SIM_INTEG", 0, 0, 1, "-", "plant integrator", {0: "euler", 1: "rk4"}),
+    _p("SIM_SEED", 1, 0, 2**24, "-", "seed of the current noise generator (exact in REAL32)"),
+]
+
+REGISTRY: dict[str, ParamDef] = {d.name: d for d in _DEFS}
+
+
+def _validate_registry() -> None:
+    for d in _DEFS:
+        assert len(d.name) <= NAME_MAX, d.name
+        assert d.group in GROUPS, d.name
+        assert d.min <= d.default <= d.max, d.name
+    assert len(REGISTRY) == len(_DEFS), "duplicate parameter names"
+
+
+_validate_registry()
+
+
+class ParamSet(Mapping[str, float]):
+    """A complete, validated set of parameter values (defaults unless overridden)."""
+
+    def __init__(self, overrides: Mapping[str, float] | None = None) -> None:
+        self._values = {name: d.default for name, d in REGISTRY.items()}
+        for name, value in (overrides or {}).items():
+            self.set(name, value)
+
+    def set(self, name: str, value: float) -> None:
+        d = REGISTRY.get(name)
+        if d is None:
+            raise ParamError(f"unknown parameter {name!r}")
+        self._values[name] = d.check(value)
+
+    def axes(self, prefix: str) -> tuple[float, ...]:
+        """The six per-axis values of a group such as ``ASMC_ALPHA``."""
+        return tuple(self._values[f"{prefix}_{ax}"] for ax in AXES)
+
+    def copy(self) -> ParamSet:
+        out = ParamSet()
+        out._values = dict(self._values)
+        return out
+
+    def __getitem__(self, name: str) -> float:
+        return self._values[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._values)
+
+    def __len__(self) -> int:
+        return len(self._values)
