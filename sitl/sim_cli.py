@@ -1,0 +1,144 @@
+"""``uuv-sim``: the in-process simulation (plant + ANTSMC/PID + mixer, no I/O but logs)."""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Sequence
+
+from autopilot.core.currents import CURRENT_MODEL_NAMES
+from autopilot.core.reference import TRAJECTORIES
+from autopilot.links.csv_log import rows_from_arrays, write_csv
+from autopilot.links.parm_file import ParamFileError, load_parm_files
+from autopilot.vehicle import config
+from autopilot.vehicle.param_registry import ParamError, ParamSet
+from sitl.metrics import RunMetrics, compute_metrics
+from sitl.simulation import CONTROLLERS, INTEGRATOR_NAMES, SimResult, SimulationDiverged, simulate
+from tools.cli_common import ArgumentParser, fail
+
+PROG = "uuv-sim"
+
+
+def build_parser() -> ArgumentParser:
+    ap = ArgumentParser(
+        prog=PROG,
+        description="Simulate the VTec U-IV in-process. Defaults reproduce section 4.1 of the "
+        "paper: paper-helix, 100 s, dt 0.01 s, paper currents, forward Euler, ANTSMC.",
+    )
+    ap.add_argument("--scenario", choices=TRAJECTORIES, default="paper-helix")
+    ap.add_argument("--duration", type=float, default=100.0, help="simulated time, s")
+    ap.add_argument("--dt", type=float, help="step, s (parameter SIM_DT)")
+    ap.add_argument("--currents", choices=tuple(CURRENT_MODEL_NAMES),
+                    help="current model (parameter CUR_MODEL)")
+    ap.add_argument("--seed", type=int, help="current noise seed (parameter SIM_SEED)")
+    ap.add_argument("--controller", choices=CONTROLLERS, default="antsmc")
+    ap.add_argument("--integrator", choices=INTEGRATOR_NAMES,
+                    help="plant integrator (parameter SIM_INTEG)")
+    ap.add_argument("--params", nargs="+", default=[], metavar="FILE",
+                    help=".parm files applied in order over the defaults")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="set one parameter (after --params); repeatable")
+    ap.add_argument("--log", metavar="CSV", help="write the run log (CSV schema in the README)")
+    ap.add_argument("--plots", metavar="DIR", help="write the paper's Figs. 2-7 as PNGs")
+    ap.add_argument("--quiet", action="store_true", help="do not print the metrics table")
+    return ap
+
+
+def resolve_params(args: object) -> ParamSet:
+    """Defaults, then --params files, then --set, then the explicit flags."""
+    params = load_parm_files(getattr(args, "params"))
+    for item in getattr(args, "set"):
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise ParamError(f"--set expects NAME=VALUE, got {item!r}")
+        try:
+            params.set(name.strip(), float(value))
+        except ValueError as exc:
+            if isinstance(exc, ParamError):
+                raise
+            raise ParamError(f"--set {name.strip()}: {value!r} is not a number") from None
+    flags = {
+        "SIM_DT": getattr(args, "dt"),
+        "SIM_SEED": getattr(args, "seed"),
+        "CUR_MODEL": None if getattr(args, "currents") is None
+        else int(CURRENT_MODEL_NAMES[getattr(args, "currents")]),
+        "SIM_INTEG": None if getattr(args, "integrator") is None
+        else INTEGRATOR_NAMES.index(getattr(args, "integrator")),
+    }
+    for name, value in flags.items():
+        if value is not None:
+            params.set(name, value)
+    return params
+
+
+def format_metrics(m: RunMetrics, title: str) -> str:
+    deg = 180.0 / math.pi
+    rows = [
+        ("position RMSE, t >= 20 s", f"{m.rmse_pos * 1000:.3f} mm"),
+        ("max position error, t >= 20 s", f"{m.max_pos_err * 1000:.3f} mm"),
+        ("max |e_phi|, |e_theta|, |e_psi|, t >= 20 s",
+         ", ".join(f"{a * deg:.4f}" for a in m.max_att_err) + " deg"),
+        ("reaching time, all |s_i| < 0.05",
+         "n/a" if math.isnan(m.reach_time) else f"{m.reach_time:.2f} s"),
+        ("thrust saturation fraction (steps)", f"{m.sat_fraction * 100:.2f} %"),
+        ("chattering index", f"{m.chattering:.4f} N/step"),
+        ("mean squared thrust", f"{m.mean_sq_thrust:.2f} N^2"),
+        ("peak disturbance X, Y, Z", ", ".join(f"{g:.2f}" for g in m.peak_disturbance[:3]) + " N"),
+        ("peak disturbance K, M, N",
+         ", ".join(f"{g:.3f}" for g in m.peak_disturbance[3:]) + " N m"),
+    ]
+    width = max(len(r[0]) for r in rows)
+    lines = [title, "-" * len(title)] + [f"{k:<{width}}  {v}" for k, v in rows]
+    return "\n".join(lines)
+
+
+def result_metrics(params: ParamSet, r: SimResult) -> RunMetrics:
+    return compute_metrics(config.vehicle_model(params), r.t, r.eta, r.eta_d, r.thrust,
+                           r.saturated, r.s, r.vc_ned)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        fail(PROG, f"--duration must be a positive number of seconds, got {args.duration:g}")
+    try:
+        params = resolve_params(args)
+    except (ParamError, ParamFileError) as exc:
+        fail(PROG, str(exc))
+    if args.duration < params["SIM_DT"]:
+        fail(PROG, f"--duration {args.duration:g} s is shorter than one step ({params['SIM_DT']:g} s)")
+    try:
+        result = simulate(params, args.duration, args.controller, args.scenario)
+    except SimulationDiverged as exc:
+        fail(PROG, f"simulation diverged: {exc}", code=1)
+    metrics = result_metrics(params, result)
+    if not args.quiet:
+        currents = {0: "off", 1: "constant", 2: "paper"}[int(params["CUR_MODEL"])]
+        title = (f"{args.scenario}, {args.duration:g} s, dt {params['SIM_DT']:g} s, "
+                 f"{args.controller}, currents {currents}, seed {int(params['SIM_SEED'])}, "
+                 f"{INTEGRATOR_NAMES[int(params['SIM_INTEG'])]}")
+        print(format_metrics(metrics, title))
+    try:
+        if args.log:
+            write_csv(args.log, rows_from_arrays(result.t, result.eta, result.nu, result.eta_d,
+                                                 result.thrust, result.K1, result.s, result.vc_ned))
+        if args.plots:
+            from tools.figures import write_figures
+
+            paths = write_figures(result_to_log(result), args.plots, config.vehicle_model(params))
+            if not args.quiet:
+                print(f"wrote {len(paths)} figures to {args.plots}")
+    except OSError as exc:
+        fail(PROG, f"cannot write output: {exc.filename}: {exc.strerror}", code=1)
+    return 0
+
+
+def result_to_log(r: SimResult) -> dict[str, object]:
+    from autopilot.links.csv_log import COLUMNS
+
+    rows = rows_from_arrays(r.t, r.eta, r.nu, r.eta_d, r.thrust, r.K1, r.s, r.vc_ned)
+    return {name: rows[:, i] for i, name in enumerate(COLUMNS)}
+
+
+if __name__ == "__main__":
+    sys.exit(main())
