@@ -56,7 +56,8 @@ AXIS6 = ("x", "y", "z", "phi", "theta", "psi")
 
 def disturbance_history(model: VehicleModel, eta: Vec, vc_ned: Vec) -> Vec:
     """gamma(t) of eq. (20) for every logged step, (N, 6)."""
-    return np.array([model.disturbance(body_current(e, v)) for e, v in zip(eta, vc_ned, strict=True)])
+    pairs = zip(eta, vc_ned, strict=True)
+    return np.array([model.disturbance(body_current(e, v)) for e, v in pairs])
 
 
 def reach_time(t: Vec, s: Vec, band: float = S_BAND) -> float:

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 from collections.abc import Sequence
+
+import numpy as np
 
 from autopilot.core.currents import CURRENT_MODEL_NAMES
 from autopilot.core.reference import TRAJECTORIES
@@ -44,10 +47,10 @@ def build_parser() -> ArgumentParser:
     return ap
 
 
-def resolve_params(args: object) -> ParamSet:
+def resolve_params(args: argparse.Namespace) -> ParamSet:
     """Defaults, then --params files, then --set, then the explicit flags."""
-    params = load_parm_files(getattr(args, "params"))
-    for item in getattr(args, "set"):
+    params = load_parm_files(args.params)
+    for item in args.set:
         name, sep, value = item.partition("=")
         if not sep:
             raise ParamError(f"--set expects NAME=VALUE, got {item!r}")
@@ -58,12 +61,12 @@ def resolve_params(args: object) -> ParamSet:
                 raise
             raise ParamError(f"--set {name.strip()}: {value!r} is not a number") from None
     flags = {
-        "SIM_DT": getattr(args, "dt"),
-        "SIM_SEED": getattr(args, "seed"),
-        "CUR_MODEL": None if getattr(args, "currents") is None
-        else int(CURRENT_MODEL_NAMES[getattr(args, "currents")]),
-        "SIM_INTEG": None if getattr(args, "integrator") is None
-        else INTEGRATOR_NAMES.index(getattr(args, "integrator")),
+        "SIM_DT": args.dt,
+        "SIM_SEED": args.seed,
+        "CUR_MODEL": None if args.currents is None
+        else int(CURRENT_MODEL_NAMES[args.currents]),
+        "SIM_INTEG": None if args.integrator is None
+        else INTEGRATOR_NAMES.index(args.integrator),
     }
     for name, value in flags.items():
         if value is not None:
@@ -106,7 +109,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ParamError, ParamFileError) as exc:
         fail(PROG, str(exc))
     if args.duration < params["SIM_DT"]:
-        fail(PROG, f"--duration {args.duration:g} s is shorter than one step ({params['SIM_DT']:g} s)")
+        fail(PROG, f"--duration {args.duration:g} s is shorter than one step "
+                   f"({params['SIM_DT']:g} s)")
     try:
         result = simulate(params, args.duration, args.controller, args.scenario)
     except SimulationDiverged as exc:
@@ -133,7 +137,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-def result_to_log(r: SimResult) -> dict[str, object]:
+def result_to_log(r: SimResult) -> dict[str, np.ndarray]:
     from autopilot.links.csv_log import COLUMNS
 
     rows = rows_from_arrays(r.t, r.eta, r.nu, r.eta_d, r.thrust, r.K1, r.s, r.vc_ned)

@@ -84,7 +84,10 @@ def simulate(
     saturated = False
     for k in range(n):
         ref = ref_fn(t[k])
-        tau = ctrl.update(eta, nu, ref, dt, saturated)
+        try:
+            tau = ctrl.update(eta, nu, ref, dt, saturated)
+        except np.linalg.LinAlgError:
+            raise SimulationDiverged(f"controller model singular at t = {t[k]:.2f} s") from None
         mixed = mix(geom, tau)
         saturated = bool(mixed.saturated.any())
         vc = current.velocity_ned()

@@ -11,7 +11,13 @@ from hypothesis import strategies as st
 
 from autopilot.core import plant
 from autopilot.core.angles import wrap_to_pi
-from autopilot.core.antsmc import AntsmcGains, K1_rate, control_tau, sliding_surface, tracking_errors
+from autopilot.core.antsmc import (
+    AntsmcGains,
+    K1_rate,
+    control_tau,
+    sliding_surface,
+    tracking_errors,
+)
 from autopilot.core.model import J, VehicleModel
 from autopilot.core.reference import Reference, paper_helix
 

@@ -15,7 +15,8 @@ from autopilot.core.model import J, J_dot, J_inv, VehicleModel
 finite = st.floats(-3.0, 3.0, allow_nan=False)
 vec6 = arrays(np.float64, 6, elements=finite)
 # attitudes away from the pitch singularity (paper section 4.2: |theta| < 44 deg in operation)
-attitude = st.tuples(st.floats(-math.pi, math.pi), st.floats(-1.3, 1.3), st.floats(-math.pi, math.pi))
+angle = st.floats(-math.pi, math.pi)
+attitude = st.tuples(angle, st.floats(-1.3, 1.3), angle)
 
 
 def eta_of(att: tuple[float, float, float]) -> np.ndarray:
@@ -69,7 +70,8 @@ def test_kinematics_inverse_and_rotation(att: tuple[float, float, float]) -> Non
 @settings(max_examples=50)
 @given(attitude, vec6)
 def test_J_dot_is_the_time_derivative_of_J(att: tuple[float, float, float], nu: np.ndarray) -> None:
-    # Central difference of J along eta_dot = J(eta) nu: (J(eta + h eta_dot) - J(eta - h eta_dot)) / 2h
+    # Central difference of J along eta_dot = J(eta) nu,
+    # (J(eta + h eta_dot) - J(eta - h eta_dot)) / 2h,
     # has truncation error O(h^2) ~ 1e-12 and rounding error ~ eps |J| / h ~ 1e-10 at h = 1e-6
     # (|T| grows like 1/cos(theta)^2 near the limit theta = 1.3, hence the scale).
     eta = eta_of(att)

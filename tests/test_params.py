@@ -41,7 +41,8 @@ def test_set_rejects_unknown_and_out_of_range() -> None:
     p = ParamSet()
     with pytest.raises(ParamError, match="unknown parameter 'NOPE'"):
         p.set("NOPE", 1)
-    with pytest.raises(ParamError, match=r"ASMC_BETA_X: value 2.5 is out of range \[1.001, 1.999\]"):
+    beta_msg = r"ASMC_BETA_X: value 2.5 is out of range \[1.001, 1.999\]"
+    with pytest.raises(ParamError, match=beta_msg):
         p.set("ASMC_BETA_X", 2.5)
     with pytest.raises(ParamError, match="not a finite number"):
         p.set("SIM_DT", float("nan"))

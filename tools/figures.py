@@ -46,9 +46,9 @@ def fig3_disturbances(log: Log, model: VehicleModel) -> Figure:
     gamma = disturbance_history(model, eta, vc)
     t = log["t"]
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    for i, name in enumerate(("X", "Y", "Z")):
+    for i in range(3):
         top.plot(t, gamma[:, i], lw=0.8, label=rf"$\gamma_{{{AX_TEX[i]}}}$")
-    for i, name in enumerate(("K", "M", "N")):
+    for i in range(3):
         bottom.plot(t, gamma[:, 3 + i], lw=0.8, label=rf"$\gamma_{{{AX_TEX[3 + i]}}}$")
     top.set_ylabel("force [N]")
     bottom.set_ylabel("torque [N m]")

@@ -76,9 +76,9 @@ class Antsmc:
     def __init__(self, model: VehicleModel, gains: AntsmcGains) -> None:
         self.model = model
         self.gains = gains
-        self.K1 = np.array(gains.K1_0, dtype=float)  # K1 for the next step
-        self.K1_k = self.K1.copy()  # K1 used by the last update (logged at t_k)
-        self.s = np.zeros(6)  # s of the last update
+        self.K1: Vec = np.array(gains.K1_0, dtype=float)  # K1 for the next step
+        self.K1_k: Vec = self.K1.copy()  # K1 used by the last update (logged at t_k)
+        self.s: Vec = np.zeros(6)  # s of the last update
 
     def update(self, eta: Vec, nu: Vec, ref: Reference, dt: float, saturated: bool = False) -> Vec:
         """tau from K1[k]; then K1[k+1] = K1[k] + dt K1_dot (forward Euler, as the plant)."""

@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-Vec = NDArray[np.float64]
-Mat = NDArray[np.float64]
+Vec = NDArray[np.floating[Any]]
+Mat = NDArray[np.floating[Any]]
 
 
 def skew(a: Vec) -> Mat:

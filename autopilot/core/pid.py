@@ -30,9 +30,9 @@ class ComputedTorquePid:
     def __init__(self, model: VehicleModel, gains: PidGains) -> None:
         self.model = model
         self.gains = gains
-        self.integral = np.zeros(6)
-        self.K1_k = np.full(6, np.nan)  # no adaptive gain: logged as NaN
-        self.s = np.full(6, np.nan)  # no sliding variable: logged as NaN
+        self.integral: Vec = np.zeros(6)
+        self.K1_k: Vec = np.full(6, np.nan)  # no adaptive gain: logged as NaN
+        self.s: Vec = np.full(6, np.nan)  # no sliding variable: logged as NaN
 
     def update(self, eta: Vec, nu: Vec, ref: Reference, dt: float, saturated: bool = False) -> Vec:
         e, e_dot = tracking_errors(eta, J(eta) @ nu, ref)

@@ -24,7 +24,10 @@ ReferenceFn = Callable[[float], Reference]
 
 
 def paper_helix(t: float) -> Reference:
-    """Eq. (29) completed by ERRATA 11: x = 2 sin(t/4) + 0.5, y = 2 cos(t/4), z = 2 sin(t/80) + 0.5."""
+    """Eq. (29) completed by ERRATA 11.
+
+    x = 2 sin(t/4) + 0.5, y = 2 cos(t/4), z = 2 sin(t/80) + 0.5, phi = theta = psi = 0.
+    """
     s4, c4 = math.sin(t / 4.0), math.cos(t / 4.0)
     s80, c80 = math.sin(t / 80.0), math.cos(t / 80.0)
     eta = np.array([2.0 * s4 + 0.5, 2.0 * c4, 2.0 * s80 + 0.5, 0.0, 0.0, 0.0])

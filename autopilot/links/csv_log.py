@@ -7,9 +7,11 @@ Full float precision (repr), SI units, radians.
 
 from __future__ import annotations
 
+import io
 import os
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,21 +28,19 @@ COLUMNS: tuple[str, ...] = (
     "vc_n", "vc_e", "vc_d",
 )
 HEADER = ",".join(COLUMNS)
+Arr = NDArray[np.floating[Any]]
 
 
 class CsvLogError(ValueError):
     pass
 
 
-def rows_from_arrays(
-    t: NDArray[np.float64], eta: NDArray[np.float64], nu: NDArray[np.float64],
-    eta_d: NDArray[np.float64], thrust: NDArray[np.float64], K1: NDArray[np.float64],
-    s: NDArray[np.float64], vc_ned: NDArray[np.float64],
-) -> NDArray[np.float64]:
+def rows_from_arrays(t: Arr, eta: Arr, nu: Arr, eta_d: Arr, thrust: Arr, K1: Arr, s: Arr,
+                     vc_ned: Arr) -> Arr:
     return np.column_stack([t, eta, nu, eta_d, thrust, K1, s, vc_ned])
 
 
-def write_csv(path: str | os.PathLike[str], rows: NDArray[np.float64]) -> None:
+def write_csv(path: str | os.PathLike[str], rows: Arr) -> None:
     """Write rows (N, len(COLUMNS)) with the header; floats as repr (round-trip exact)."""
     if rows.ndim != 2 or rows.shape[1] != len(COLUMNS):
         raise CsvLogError(f"expected {len(COLUMNS)} columns, got shape {rows.shape}")
@@ -54,16 +54,20 @@ def write_csv(path: str | os.PathLike[str], rows: NDArray[np.float64]) -> None:
     os.replace(tmp, path)
 
 
-def read_csv(path: str | os.PathLike[str]) -> Mapping[str, NDArray[np.float64]]:
+def read_csv(path: str | os.PathLike[str]) -> Mapping[str, Arr]:
     """Read a log back as a column name -> array mapping; reject a wrong header."""
     with open(path, encoding="ascii") as fh:
         header = fh.readline().strip()
         if header != HEADER:
             raise CsvLogError(f"{path}: not a uuv-sim log (unexpected header)")
-        try:
-            data = np.loadtxt(fh, delimiter=",", ndmin=2)
-        except ValueError as exc:
-            raise CsvLogError(f"{path}: malformed row ({exc})") from None
-    if data.shape[0] == 0:
+        body = fh.read()
+    if not body.strip():
         raise CsvLogError(f"{path}: the log has no rows")
+    try:
+        data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2)
+    except ValueError as exc:
+        raise CsvLogError(f"{path}: malformed row ({exc})") from None
+    if data.shape[1] != len(COLUMNS):
+        raise CsvLogError(
+            f"{path}: malformed row (expected {len(COLUMNS)} columns, got {data.shape[1]})")
     return {name: data[:, i] for i, name in enumerate(COLUMNS)}

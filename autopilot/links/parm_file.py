@@ -60,7 +60,9 @@ def load_parm(path: str | os.PathLike[str], into: ParamSet) -> ParamSet:
     return out
 
 
-def load_parm_files(paths: Iterable[str | os.PathLike[str]], base: ParamSet | None = None) -> ParamSet:
+def load_parm_files(
+    paths: Iterable[str | os.PathLike[str]], base: ParamSet | None = None
+) -> ParamSet:
     params = base.copy() if base is not None else ParamSet()
     for p in paths:
         params = load_parm(p, params)

@@ -1,0 +1,148 @@
+"""uuv-sim and uuv-plot as real processes: outputs, the CSV contract, and bad input."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from autopilot.links.csv_log import COLUMNS, HEADER, read_csv
+from tests.conftest import run_cli
+
+CONTRACT = ("t,x,y,z,phi,theta,psi,u,v,w,p,q,r,x_d,y_d,z_d,phi_d,theta_d,psi_d,T1,T2,T3,T4,T5,T6,"
+            "K1_x,K1_y,K1_z,K1_phi,K1_theta,K1_psi,s_x,s_y,s_z,s_phi,s_theta,s_psi,vc_n,vc_e,vc_d")
+
+
+def test_header_is_the_issue_contract() -> None:
+    assert HEADER == CONTRACT and len(COLUMNS) == 40  # 1 + 6 * 6 + 3
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    d = tmp_path_factory.mktemp("sim")
+    proc = run_cli("uuv-sim", "--duration", "2", "--seed", "5", "--log", str(d / "run.csv"),
+                   "--plots", str(d / "plots"))
+    assert proc.returncode == 0, proc.stderr
+    return d, proc.stdout
+
+
+def test_sim_log_rows(short_run: tuple[Path, str]) -> None:
+    d, stdout = short_run
+    assert "position RMSE" in stdout and "chattering index" in stdout
+    text = (d / "run.csv").read_text().splitlines()
+    assert text[0] == CONTRACT
+    assert len(text) == 1 + 200  # 2 s at 0.01 s: rows t_0 ... t_199
+    log = read_csv(d / "run.csv")
+    # Row 0: eta(0) = nu(0) = 0; reference (29) at t = 0 is (0.5, 2, 0.5, 0, 0, 0);
+    # V_c(0) = kappa = 0.5 m/s along (c alpha c beta, s beta, s alpha c beta) of eq. (18);
+    # K1(0) = (1.4, 0.01, 0.01, 6, 1.2, 7) (ERRATA 10); s(0) = e(0) + alpha sig(e_dot(0))^beta
+    # with e_dot(0) = eta_dot_d(0) = (0.5, 0, 1/40, 0, 0, 0):
+    #   s_x = 0.5 + 1.8 * 0.5^1.5 = 1.13640, s_z = 0.5 + 1.8 * 0.025^1.5 = 0.50711.
+    row0 = {c: float(log[c][0]) for c in COLUMNS}
+    assert row0["t"] == 0.0
+    assert all(row0[c] == 0.0 for c in ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w"))
+    assert (row0["x_d"], row0["y_d"], row0["z_d"]) == (0.5, 2.0, 0.5)
+    a, b = 0.2617, 0.6108
+    np.testing.assert_allclose([row0["vc_n"], row0["vc_e"], row0["vc_d"]],
+                               [0.5 * math.cos(a) * math.cos(b), 0.5 * math.sin(b),
+                                0.5 * math.sin(a) * math.cos(b)], rtol=1e-15)
+    np.testing.assert_array_equal([row0[f"K1_{x}"] for x in ("x", "y", "z", "phi", "theta", "psi")],
+                                  [1.4, 0.01, 0.01, 6, 1.2, 7])
+    assert row0["s_x"] == pytest.approx(0.5 + 1.8 * 0.5**1.5, rel=1e-12)
+    assert row0["s_z"] == pytest.approx(0.5 + 1.8 * 0.025**1.5, rel=1e-12)
+    # Row k + 1 follows from row k by the Euler step: z[1] = z[0] + dt * w[0] = 0 (w(0) = 0),
+    # w[1] = dt * nu_dot_w[0], and all thrusts are within +-35 N.
+    assert float(log["z"][1]) == 0.0
+    assert np.abs(np.column_stack([log[f"T{i}"] for i in range(1, 7)])).max() <= 35.0
+    assert np.all(np.diff(log["t"]) == pytest.approx(0.01))
+
+
+def test_sim_writes_every_figure(short_run: tuple[Path, str]) -> None:
+    d, _ = short_run
+    names = sorted(p.name for p in (d / "plots").glob("*.png"))
+    assert names == ["fig2_trajectory.png", "fig3_disturbances.png", "fig4_states.png",
+                     "fig5_sliding_surfaces.png", "fig6_adaptive_gains.png", "fig7_thrusters.png"]
+    for p in (d / "plots").glob("*.png"):
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
+
+
+def test_plot_from_csv(short_run: tuple[Path, str], tmp_path: Path) -> None:
+    d, _ = short_run
+    proc = run_cli("uuv-plot", str(d / "run.csv"), "--out", str(tmp_path / "figs"))
+    assert proc.returncode == 0, proc.stderr
+    assert len(list((tmp_path / "figs").glob("fig*.png"))) == 6
+
+
+def test_log_round_trips_exactly(short_run: tuple[Path, str], tmp_path: Path) -> None:
+    # repr floats: the same run with the same seed writes byte-identical logs.
+    d, _ = short_run
+    proc = run_cli("uuv-sim", "--duration", "2", "--seed", "5", "--quiet",
+                   "--log", str(tmp_path / "again.csv"))
+    assert proc.returncode == 0 and proc.stdout == ""
+    assert (tmp_path / "again.csv").read_bytes() == (d / "run.csv").read_bytes()
+
+
+def test_params_and_flags_reach_the_run(tmp_path: Path) -> None:
+    # A .parm file setting SIM_DT 0.02 halves the row count; --dt overrides the file.
+    f = tmp_path / "p.parm"
+    f.write_text("SIM_DT 0.02\nCUR_MODEL 0\n")
+    proc = run_cli("uuv-sim", "--duration", "1", "--params", str(f), "--quiet",
+                   "--log", str(tmp_path / "a.csv"))
+    assert proc.returncode == 0, proc.stderr
+    log = read_csv(tmp_path / "a.csv")
+    assert log["t"].size == 50 and np.all(log["vc_n"] == 0.0)
+    proc = run_cli("uuv-sim", "--duration", "1", "--params", str(f), "--dt", "0.005", "--quiet",
+                   "--log", str(tmp_path / "b.csv"))
+    assert read_csv(tmp_path / "b.csv")["t"].size == 200
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--duration", "-1"], "--duration must be a positive number"),
+        (["--duration", "abc"], "argument --duration: invalid float value: 'abc'"),
+        (["--currents", "storm"], "argument --currents: invalid choice: 'storm'"),
+        (["--controller", "lqr"], "argument --controller: invalid choice"),
+        (["--dt", "5"], "SIM_DT: value 5 is out of range [0.0001, 1]"),
+        (["--set", "ASMC_BETA_X=3"], "ASMC_BETA_X: value 3 is out of range"),
+        (["--set", "NOPE=1"], "unknown parameter 'NOPE'"),
+        (["--set", "SIM_DT"], "--set expects NAME=VALUE"),
+        (["--params", "/nonexistent.parm"], "/nonexistent.parm: cannot read parameter file"),
+        (["--seed", "-4"], "SIM_SEED: value -4 is out of range"),
+    ],
+)
+def test_sim_bad_input_is_one_line_exit_2(args: list[str], message: str) -> None:
+    proc = run_cli("uuv-sim", "--duration", "0.1", *args)
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+    assert proc.stderr.startswith("uuv-sim: error: ") and message in proc.stderr
+
+
+def test_sim_bad_parm_file_names_file_line_parameter(tmp_path: Path) -> None:
+    f = tmp_path / "bad.parm"
+    f.write_text("# my gains\nASMC_K2_X 0.8\nASMC_K2_Q 1\n")
+    proc = run_cli("uuv-sim", "--params", str(f))
+    assert proc.returncode == 2
+    assert proc.stderr == f"uuv-sim: error: {f}:3: unknown parameter 'ASMC_K2_Q'\n"
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (None, "no such file"),
+        ("a,b\n1,2\n", "not a uuv-sim log"),
+        (CONTRACT + "\n1,2,3\n", "malformed row"),
+        (CONTRACT + "\n", "the log has no rows"),
+    ],
+)
+def test_plot_bad_input_is_one_line_exit_2(tmp_path: Path, content: str | None,
+                                           message: str) -> None:
+    f = tmp_path / "x.csv"
+    if content is not None:
+        f.write_text(content)
+    proc = run_cli("uuv-plot", str(f), "--out", str(tmp_path / "o"))
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+    assert message in proc.stderr
