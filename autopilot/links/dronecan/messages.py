@@ -1,0 +1,224 @@
+"""The DroneCAN messages this stack uses, with their standard data type IDs and signatures.
+
+Field layouts follow the DSDL in the DroneCAN specification (uavcan/...). ``tao`` is the tail
+array optimisation: on classic CAN the last dynamic array has no length prefix; on CAN FD
+(``tao=False``) it has one, as the ``dronecan`` package does.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from autopilot.links.dronecan.bits import BitReader, BitWriter
+
+
+def _len_bits(max_size: int) -> int:
+    return math.ceil(math.log2(max_size + 1))
+
+
+# --- uavcan.navigation.GlobalNavigationSolution (2000) -------------------------------------
+
+@dataclass(frozen=True, slots=True)
+class GlobalNavigationSolution:
+    timestamp_us: int  # uavcan.Timestamp, truncated uint56
+    longitude: float  # rad, float64
+    latitude: float  # rad, float64
+    height_ellipsoid: float  # m, float32
+    height_msl: float  # m, float32
+    height_agl: float = math.nan
+    height_baro: float = math.nan
+    qnh_hpa: float = math.nan  # float16
+    orientation_xyzw: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+    pose_covariance: tuple[float, ...] = ()  # float16[<=36]
+    linear_velocity_body: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    angular_velocity_body: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    linear_acceleration_body: tuple[float, float, float] = (0.0, 0.0, 0.0)  # float16
+    velocity_covariance: tuple[float, ...] = ()  # float16[<=36], last field
+
+
+def encode_nav(m: GlobalNavigationSolution, tao: bool = True) -> bytes:
+    w = BitWriter()
+    w.uint_trunc(m.timestamp_us, 56)
+    w.f64(m.longitude)
+    w.f64(m.latitude)
+    w.f32(m.height_ellipsoid)
+    w.f32(m.height_msl)
+    w.f32(m.height_agl)
+    w.f32(m.height_baro)
+    w.f16(m.qnh_hpa)
+    for q in m.orientation_xyzw:
+        w.f32(q)
+    _check_len("pose_covariance", m.pose_covariance, 36)
+    w.uint(len(m.pose_covariance), _len_bits(36))
+    for c in m.pose_covariance:
+        w.f16(c)
+    for v in m.linear_velocity_body:
+        w.f32(v)
+    for v in m.angular_velocity_body:
+        w.f32(v)
+    for v in m.linear_acceleration_body:
+        w.f16(v)
+    _check_len("velocity_covariance", m.velocity_covariance, 36)
+    if not tao:
+        w.uint(len(m.velocity_covariance), _len_bits(36))
+    for c in m.velocity_covariance:
+        w.f16(c)
+    return w.to_bytes()
+
+
+def decode_nav(payload: bytes, tao: bool = True) -> GlobalNavigationSolution:
+    r = BitReader(payload)
+    ts = r.uint(56)
+    lon, lat = r.f64(), r.f64()
+    h_ell, h_msl, h_agl, h_baro = r.f32(), r.f32(), r.f32(), r.f32()
+    qnh = r.f16()
+    q = (r.f32(), r.f32(), r.f32(), r.f32())
+    n = r.uint(_len_bits(36))
+    if n > 36:
+        raise ValueError(f"pose_covariance length {n} > 36")
+    pose_cov = tuple(r.f16() for _ in range(n))
+    lin = (r.f32(), r.f32(), r.f32())
+    ang = (r.f32(), r.f32(), r.f32())
+    acc = (r.f16(), r.f16(), r.f16())
+    vel_cov = _tail_f16(r, tao, 36)
+    return GlobalNavigationSolution(ts, lon, lat, h_ell, h_msl, h_agl, h_baro, qnh, q, pose_cov,
+                                    lin, ang, acc, vel_cov)
+
+
+# --- uavcan.equipment.esc.RawCommand (1030) ------------------------------------------------
+
+RAW_COMMAND_MAX = 8191  # int14 full scale used by ESCs (the int14 range is -8192 ... 8191)
+
+
+@dataclass(frozen=True, slots=True)
+class RawCommand:
+    cmd: tuple[int, ...]  # int14[<=20]
+
+
+def encode_raw_command(m: RawCommand, tao: bool = True) -> bytes:
+    _check_len("cmd", m.cmd, 20)
+    w = BitWriter()
+    if not tao:
+        w.uint(len(m.cmd), _len_bits(20))
+    for c in m.cmd:
+        w.int(c, 14)
+    return w.to_bytes()
+
+
+def decode_raw_command(payload: bytes, tao: bool = True) -> RawCommand:
+    r = BitReader(payload)
+    if tao:
+        n = min(r.remaining // 14, 20)
+    else:
+        n = r.uint(_len_bits(20))
+        if n > 20:
+            raise ValueError(f"cmd length {n} > 20")
+    return RawCommand(tuple(r.int(14) for _ in range(n)))
+
+
+# --- uavcan.equipment.esc.Status (1034) ----------------------------------------------------
+
+@dataclass(frozen=True, slots=True)
+class EscStatus:
+    error_count: int  # uint32
+    voltage: float  # V, float16
+    current: float  # A, float16
+    temperature: float  # K, float16
+    rpm: int  # int18
+    power_rating_pct: int  # uint7
+    esc_index: int  # uint5
+
+
+def encode_esc_status(m: EscStatus, tao: bool = True) -> bytes:
+    w = BitWriter()
+    w.uint(m.error_count, 32)
+    w.f16(m.voltage)
+    w.f16(m.current)
+    w.f16(m.temperature)
+    w.int(m.rpm, 18)
+    w.uint(m.power_rating_pct, 7)
+    w.uint(m.esc_index, 5)
+    return w.to_bytes()
+
+
+def decode_esc_status(payload: bytes, tao: bool = True) -> EscStatus:
+    r = BitReader(payload)
+    return EscStatus(r.uint(32), r.f16(), r.f16(), r.f16(), r.int(18), r.uint(7), r.uint(5))
+
+
+# --- uavcan.protocol.NodeStatus (341) ------------------------------------------------------
+
+HEALTH_OK, HEALTH_WARNING, HEALTH_ERROR, HEALTH_CRITICAL = 0, 1, 2, 3
+MODE_OPERATIONAL, MODE_INITIALIZATION, MODE_MAINTENANCE = 0, 1, 2
+
+
+@dataclass(frozen=True, slots=True)
+class NodeStatus:
+    uptime_sec: int  # uint32
+    health: int = HEALTH_OK  # uint2
+    mode: int = MODE_OPERATIONAL  # uint3
+    sub_mode: int = 0  # uint3
+    vendor_specific_status_code: int = 0  # uint16
+
+
+def encode_node_status(m: NodeStatus, tao: bool = True) -> bytes:
+    w = BitWriter()
+    w.uint(m.uptime_sec, 32)
+    w.uint(m.health, 2)
+    w.uint(m.mode, 3)
+    w.uint(m.sub_mode, 3)
+    w.uint(m.vendor_specific_status_code, 16)
+    return w.to_bytes()
+
+
+def decode_node_status(payload: bytes, tao: bool = True) -> NodeStatus:
+    r = BitReader(payload)
+    return NodeStatus(r.uint(32), r.uint(2), r.uint(3), r.uint(3), r.uint(16))
+
+
+# --- registry ------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class MessageType:
+    name: str
+    dtid: int
+    signature: int  # 64-bit data type signature (DSDL)
+    encode: Callable[[Any, bool], bytes]
+    decode: Callable[[bytes, bool], Any]
+    py_type: type
+    base_crc: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        from autopilot.links.dronecan.transport import crc16
+
+        object.__setattr__(self, "base_crc", crc16(self.signature.to_bytes(8, "little")))
+
+
+NAV = MessageType("uavcan.navigation.GlobalNavigationSolution", 2000, 0x463B10CCCBE51C3D,
+                  encode_nav, decode_nav, GlobalNavigationSolution)
+RAW_COMMAND = MessageType("uavcan.equipment.esc.RawCommand", 1030, 0x217F5C87D7EC951D,
+                          encode_raw_command, decode_raw_command, RawCommand)
+ESC_STATUS = MessageType("uavcan.equipment.esc.Status", 1034, 0xA9AF28AEA2FBB254,
+                         encode_esc_status, decode_esc_status, EscStatus)
+NODE_STATUS = MessageType("uavcan.protocol.NodeStatus", 341, 0x0F0868D0C1A7C6F1,
+                          encode_node_status, decode_node_status, NodeStatus)
+BY_DTID: dict[int, MessageType] = {t.dtid: t for t in (NAV, RAW_COMMAND, ESC_STATUS, NODE_STATUS)}
+BY_TYPE: dict[type, MessageType] = {t.py_type: t for t in BY_DTID.values()}
+
+
+def _check_len(name: str, seq: tuple[Any, ...], max_len: int) -> None:
+    if len(seq) > max_len:
+        raise ValueError(f"{name} has {len(seq)} elements, at most {max_len} allowed")
+
+
+def _tail_f16(r: BitReader, tao: bool, max_len: int) -> tuple[float, ...]:
+    if tao:
+        n = min(r.remaining // 16, max_len)
+    else:
+        n = r.uint(_len_bits(max_len))
+        if n > max_len:
+            raise ValueError(f"array length {n} > {max_len}")
+    return tuple(r.f16() for _ in range(n))

@@ -1,0 +1,179 @@
+"""The fast DroneCAN codec is bit-exact against the ``dronecan`` package, both directions.
+
+For random messages of every type used (hypothesis), on classic CAN and CAN FD:
+(1) our frames == the dronecan package's frames (CAN ID and every data byte);
+(2) the dronecan package's frames, reassembled and decoded by us, give the values the
+    dronecan package itself decodes.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+
+import dronecan
+import pytest
+from dronecan import uavcan
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from autopilot.links.dronecan import messages as M
+from autopilot.links.dronecan import transport as T
+
+f64 = st.floats(width=64)
+f32 = st.floats(width=32)  # NaN and infinities included
+# float16 fields: any float32 value, including beyond the float16 range (saturated cast),
+# subnormals and values that round across a half-precision boundary.
+f16 = st.floats(width=32)
+nav_strategy = st.builds(
+    M.GlobalNavigationSolution,
+    timestamp_us=st.integers(0, 2**56 - 1),
+    longitude=f64, latitude=f64, height_ellipsoid=f32, height_msl=f32, height_agl=f32,
+    height_baro=f32, qnh_hpa=f16,
+    orientation_xyzw=st.tuples(f32, f32, f32, f32),
+    pose_covariance=st.lists(f16, max_size=36).map(tuple),
+    linear_velocity_body=st.tuples(f32, f32, f32),
+    angular_velocity_body=st.tuples(f32, f32, f32),
+    linear_acceleration_body=st.tuples(f16, f16, f16),
+    velocity_covariance=st.lists(f16, max_size=36).map(tuple),
+)
+raw_strategy = st.builds(M.RawCommand, st.lists(st.integers(-8192, 8191), max_size=20).map(tuple))
+status_strategy = st.builds(
+    M.EscStatus, st.integers(0, 2**32 - 1), f16, f16, f16, st.integers(-(2**17), 2**17 - 1),
+    st.integers(0, 127), st.integers(0, 31))
+node_strategy = st.builds(M.NodeStatus, st.integers(0, 2**32 - 1), st.integers(0, 3),
+                          st.integers(0, 7), st.integers(0, 7), st.integers(0, 65535))
+
+
+def to_dronecan(m: object) -> object:
+    if isinstance(m, M.GlobalNavigationSolution):
+        d = uavcan.navigation.GlobalNavigationSolution()
+        d.timestamp.usec = m.timestamp_us
+        for name in ("longitude", "latitude", "height_ellipsoid", "height_msl", "height_agl",
+                     "height_baro", "qnh_hpa"):
+            setattr(d, name, getattr(m, name))
+        for name in ("orientation_xyzw", "pose_covariance", "linear_velocity_body",
+                     "angular_velocity_body", "linear_acceleration_body", "velocity_covariance"):
+            setattr(d, name, list(getattr(m, name)))
+        return d
+    if isinstance(m, M.RawCommand):
+        return uavcan.equipment.esc.RawCommand(cmd=list(m.cmd))
+    if isinstance(m, M.EscStatus):
+        return uavcan.equipment.esc.Status(
+            error_count=m.error_count, voltage=m.voltage, current=m.current,
+            temperature=m.temperature, rpm=m.rpm, power_rating_pct=m.power_rating_pct,
+            esc_index=m.esc_index)
+    assert isinstance(m, M.NodeStatus)
+    return uavcan.protocol.NodeStatus(
+        uptime_sec=m.uptime_sec, health=m.health, mode=m.mode, sub_mode=m.sub_mode,
+        vendor_specific_status_code=m.vendor_specific_status_code)
+
+
+def flatten(d: object) -> list[float]:
+    """Every leaf value of a dronecan message, in field order."""
+    out: list[float] = []
+    if isinstance(d, dronecan.transport.PrimitiveValue):
+        return [d.value]
+    fields = dronecan.get_fields(d) if hasattr(d, "_fields") else None
+    if fields is None:
+        if hasattr(d, "__len__") and not isinstance(d, (str, bytes)):
+            for item in d:
+                out.extend(flatten(item))
+        else:
+            out.append(d)  # type: ignore[arg-type]
+        return out
+    for v in fields.values():
+        out.extend(flatten(v))
+    return out
+
+
+def ours_flat(m: object) -> list[float]:
+    out: list[float] = []
+    for name in m.__slots__:  # type: ignore[attr-defined]
+        v = getattr(m, name)
+        if isinstance(v, tuple):
+            out.extend(v)
+        else:
+            out.append(v)
+    return out
+
+
+def same_bits(a: list[float], b: list[float]) -> bool:
+    """Equal values, NaN == NaN, and -0.0 distinct from 0.0 (bit-exact)."""
+    if len(a) != len(b):
+        return False
+    for x, y in zip(a, b, strict=True):
+        if isinstance(x, float) or isinstance(y, float):
+            if struct.pack("<d", float(x)) != struct.pack("<d", float(y)):
+                if not (math.isnan(x) and math.isnan(y)):
+                    return False
+        elif x != y:
+            return False
+    return True
+
+
+def check(m: object, mtype: M.MessageType, fd: bool) -> None:
+    src, tid, prio = 23, 17, 12
+    # (1) encode: our frames == dronecan's frames
+    can_id, frames = T.to_frames(mtype, mtype.encode(m, not fd), src, tid, prio, fd)
+    tr = dronecan.transport.Transfer(payload=to_dronecan(m), source_node_id=src,
+                                     transfer_id=tid, transfer_priority=prio, canfd=fd)
+    ref_frames = tr.to_frames()
+    assert [bytes(f.bytes) for f in ref_frames] == frames
+    assert all(f.message_id == can_id for f in ref_frames)
+    # (2) decode: dronecan's frames through our reassembler and decoder == dronecan's decode
+    r = T.Reassembler(M.BY_DTID)
+    got = None
+    for f in ref_frames:
+        got = r.feed(f.message_id, bytes(f.bytes), True, fd, 0.0) or got
+    assert got is not None and got.source == src and got.transfer_id == tid
+    ours = mtype.decode(got.payload, not fd)
+    back = dronecan.transport.Transfer()
+    back.from_frames(ref_frames)
+    assert same_bits(ours_flat(ours), flatten(back.payload))
+
+
+@settings(max_examples=300)
+@given(nav_strategy, st.booleans())
+def test_navigation_solution(m: M.GlobalNavigationSolution, fd: bool) -> None:
+    check(m, M.NAV, fd)
+
+
+@settings(max_examples=300)
+@given(raw_strategy, st.booleans())
+def test_raw_command(m: M.RawCommand, fd: bool) -> None:
+    check(m, M.RAW_COMMAND, fd)
+
+
+@settings(max_examples=300)
+@given(status_strategy, st.booleans())
+def test_esc_status(m: M.EscStatus, fd: bool) -> None:
+    check(m, M.ESC_STATUS, fd)
+
+
+@settings(max_examples=200)
+@given(node_strategy, st.booleans())
+def test_node_status(m: M.NodeStatus, fd: bool) -> None:
+    check(m, M.NODE_STATUS, fd)
+
+
+@pytest.mark.parametrize("mtype", [M.NAV, M.RAW_COMMAND, M.ESC_STATUS, M.NODE_STATUS])
+def test_ids_and_signatures_are_the_standard_ones(mtype: M.MessageType) -> None:
+    ref = dronecan.DATATYPES[(mtype.dtid, dronecan.dsdl.CompoundType.KIND_MESSAGE)]
+    assert ref.full_name == mtype.name
+    assert ref.get_data_type_signature() == mtype.signature
+    assert ref.base_crc == mtype.base_crc
+
+
+def test_crc_check_value() -> None:
+    assert T.crc16(b"123456789") == 0x29B1  # CRC-16-CCITT-FALSE check value
+
+
+def test_navigation_solution_is_13_classic_frames() -> None:
+    # 702 bits -> 88 bytes + 2 CRC = 90 bytes at 7 per frame = 13 frames (DESIGN.md section 4).
+    _, frames = T.to_frames(M.NAV, M.encode_nav(M.GlobalNavigationSolution(0, 0, 0, 0, 0)),
+                            20, 0, 16)
+    assert len(frames) == 13
+    _, fd_frames = T.to_frames(M.NAV, M.encode_nav(M.GlobalNavigationSolution(0, 0, 0, 0, 0),
+                                                   False), 20, 0, 16, fd=True)
+    assert len(fd_frames) == 2
