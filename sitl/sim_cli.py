@@ -9,15 +9,15 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from autopilot.cli_common import ArgumentParser, add_param_options, fail, params_from_args
 from autopilot.core.currents import CURRENT_MODEL_NAMES
 from autopilot.core.reference import TRAJECTORIES
 from autopilot.links.csv_log import rows_from_arrays, write_csv
-from autopilot.links.parm_file import ParamFileError, load_parm_files
+from autopilot.links.parm_file import ParamFileError
 from autopilot.vehicle import config
 from autopilot.vehicle.param_registry import ParamError, ParamSet
 from sitl.metrics import RunMetrics, compute_metrics
 from sitl.simulation import CONTROLLERS, INTEGRATOR_NAMES, SimResult, SimulationDiverged, simulate
-from tools.cli_common import ArgumentParser, fail
 
 PROG = "uuv-sim"
 
@@ -37,10 +37,7 @@ def build_parser() -> ArgumentParser:
     ap.add_argument("--controller", choices=CONTROLLERS, default="antsmc")
     ap.add_argument("--integrator", choices=INTEGRATOR_NAMES,
                     help="plant integrator (parameter SIM_INTEG)")
-    ap.add_argument("--params", nargs="+", default=[], metavar="FILE",
-                    help=".parm files applied in order over the defaults")
-    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                    help="set one parameter (after --params); repeatable")
+    add_param_options(ap)
     ap.add_argument("--log", metavar="CSV", help="write the run log (CSV schema in the README)")
     ap.add_argument("--plots", metavar="DIR", help="write the paper's Figs. 2-7 as PNGs")
     ap.add_argument("--quiet", action="store_true", help="do not print the metrics table")
@@ -49,22 +46,11 @@ def build_parser() -> ArgumentParser:
 
 def resolve_params(args: argparse.Namespace) -> ParamSet:
     """Defaults, then --params files, then --set, then the explicit flags."""
-    params = load_parm_files(args.params)
-    for item in args.set:
-        name, sep, value = item.partition("=")
-        if not sep:
-            raise ParamError(f"--set expects NAME=VALUE, got {item!r}")
-        try:
-            params.set(name.strip(), float(value))
-        except ValueError as exc:
-            if isinstance(exc, ParamError):
-                raise
-            raise ParamError(f"--set {name.strip()}: {value!r} is not a number") from None
+    params = params_from_args(args)
     flags = {
         "SIM_DT": args.dt,
         "SIM_SEED": args.seed,
-        "CUR_MODEL": None if args.currents is None
-        else int(CURRENT_MODEL_NAMES[args.currents]),
+        "CUR_MODEL": None if args.currents is None else int(CURRENT_MODEL_NAMES[args.currents]),
         "SIM_INTEG": None if args.integrator is None
         else INTEGRATOR_NAMES.index(args.integrator),
     }

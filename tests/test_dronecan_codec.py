@@ -177,3 +177,21 @@ def test_navigation_solution_is_13_classic_frames() -> None:
     _, fd_frames = T.to_frames(M.NAV, M.encode_nav(M.GlobalNavigationSolution(0, 0, 0, 0, 0),
                                                    False), 20, 0, 16, fd=True)
     assert len(fd_frames) == 2
+
+
+@settings(max_examples=500)
+@given(nav_strategy)
+def test_fast_navigation_codec_equals_the_generic_one(m: M.GlobalNavigationSolution) -> None:
+    # The struct-based fast path (the hot message) against the generic bit writer/reader, which
+    # the tests above prove against the dronecan package.
+    data = M.encode_nav(m)
+    assert M.encode_nav_fast(m) == data
+    assert same_bits(ours_flat(M.decode_nav_fast(data)), ours_flat(M.decode_nav(data)))
+
+
+@pytest.mark.parametrize("n", [0, 1, 56, 57, 58, 87])
+def test_short_navigation_payloads_raise_value_error(n: int) -> None:
+    data = M.encode_nav(M.GlobalNavigationSolution(1, 2, 3, 4, 5))[:n]
+    for decode in (M.decode_nav, M.decode_nav_fast):
+        with pytest.raises(ValueError):
+            decode(data)

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -99,13 +101,33 @@ def test_vehicle_rises_to_the_terminal_heave_speed(model: VehicleModel) -> None:
     # 0.5841 |w| + 157.1951 w^2 = 9.56  ->  |w| = (-0.5841 + sqrt(0.5841^2 + 4*157.1951*9.56))
     #                                              / (2*157.1951) = 0.24476 m/s.
     w_t = (-0.5841 + math.sqrt(0.5841**2 + 4 * 157.1951 * 9.56)) / (2 * 157.1951)
-    eta, nu = np.zeros(6), np.zeros(6)
+    eta, nu = np.array([0, 0, 20.0, 0, 0, 0]), np.zeros(6)  # start 20 m deep
     zero3, zero6 = np.zeros(3), np.zeros(6)
     for _ in range(3000):  # 30 s; time constant M33 / (2 * 157.2 * w_t) = 0.77 s
         eta, nu = plant.step_rk4(model, eta, nu, zero6, zero3, 0.01)
-    assert eta[2] < -5.0  # rose more than 5 m (z is down)
+    assert 20.0 - eta[2] > 5.0  # rose more than 5 m (z is down), still submerged
     assert math.isclose(nu[2], -w_t, rel_tol=1e-6)
     np.testing.assert_allclose(nu[[0, 1, 3, 4, 5]], 0, atol=1e-15)
+
+
+def test_vehicle_floats_at_the_free_surface(model: VehicleModel) -> None:
+    # Above z = 0 buoyancy is f B with f = 1 + z / H (H = 0.36 m): it balances W at
+    # z = -H (1 - W / B) = -0.36 * (1 - 235.44 / 245) = -14.04 mm: at rest there, nu_dot = 0.
+    z_eq = -0.36 * (1 - 235.44 / 245.0)
+    zero3, zero6 = np.zeros(3), np.zeros(6)
+    rest = plant.nu_dot(model, np.array([0, 0, z_eq, 0, 0, 0]), zero6, zero6, zero3)
+    np.testing.assert_allclose(rest, 0, atol=1e-12)
+    # Rising from 1 m deep it overshoots into the buoyancy spring (k = B / H = 680 N/m, very
+    # lightly damped near rest) and then stays at the surface instead of rising for ever.
+    eta, nu = np.array([0, 0, 1.0, 0, 0, 0]), np.zeros(6)
+    zs = []
+    for _ in range(12000):  # 120 s
+        eta, nu = plant.step_rk4(model, eta, nu, zero6, zero3, 0.01)
+        zs.append(eta[2])
+    late = np.array(zs[6000:])
+    assert np.abs(late - z_eq).max() < 0.005
+    assert late.mean() == pytest.approx(z_eq, abs=5e-4)
+    assert plant.submerged_fraction(0.2, 0.36) == 1.0 and plant.submerged_fraction(-1, 0.36) == 0
 
 
 def test_rk4_is_fourth_order_and_euler_first(model: VehicleModel) -> None:
@@ -130,7 +152,9 @@ def test_rk4_is_fourth_order_and_euler_first(model: VehicleModel) -> None:
 
 
 def test_plant_matches_errata_vectors(model: VehicleModel, geom, vectors) -> None:
-    # vectors.json: nu_dot of eq. (19) for given eta, nu, thrusts and current (ERRATA reading).
+    # vectors.json: nu_dot of eq. (19) for given eta, nu, thrusts and current (ERRATA reading,
+    # which has no free surface: some cases lie above z = 0).
+    model = dataclasses.replace(model, free_surface=False)
     for case in vectors["plant"]:
         tau = geom.B @ np.array(case["T"])
         got = plant.nu_dot(model, np.array(case["eta"]), np.array(case["nu"]), tau,

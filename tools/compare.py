@@ -13,11 +13,11 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from autopilot.cli_common import ArgumentParser
 from autopilot.vehicle import config
 from autopilot.vehicle.param_registry import ParamSet
 from sitl.metrics import RunMetrics, compute_metrics
 from sitl.simulation import CONTROLLERS, simulate
-from tools.cli_common import ArgumentParser
 
 Case = tuple[str, str, int]  # controller, currents, seed
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 
+from autopilot.cli_common import ArgumentParser, fail
 from autopilot.links.csv_log import CsvLogError, read_csv
 from autopilot.links.parm_file import ParamFileError, load_parm_files
 from autopilot.vehicle import config
-from tools.cli_common import ArgumentParser, fail
 
 PROG = "uuv-plot"
 

@@ -73,17 +73,39 @@ class Antsmc:
 
     name = "antsmc"
 
-    def __init__(self, model: VehicleModel, gains: AntsmcGains) -> None:
+    def __init__(self, model: VehicleModel, gains: AntsmcGains, fast: bool = True) -> None:
+        """``fast`` selects the scalar path of ``autopilot.core.scalar`` (same equations)."""
         self.model = model
         self.gains = gains
-        self.K1: Vec = np.array(gains.K1_0, dtype=float)  # K1 for the next step
+        self._scalar = None
+        if fast:
+            from autopilot.core import scalar
+
+            self._scalar = scalar.ScalarModel(model)
+        self.K1: Vec = np.array(gains.K1_0, dtype=float)  # adaptive gain of eq. (28)
         self.K1_k: Vec = self.K1.copy()  # K1 used by the last update (logged at t_k)
         self.s: Vec = np.zeros(6)  # s of the last update
+        self._rate: Vec | None = None  # K1_dot found at the last update
 
     def update(self, eta: Vec, nu: Vec, ref: Reference, dt: float, saturated: bool = False) -> Vec:
-        """tau from K1[k]; then K1[k+1] = K1[k] + dt K1_dot (forward Euler, as the plant)."""
-        tau, s = control_tau(self.model, self.gains, eta, nu, ref, self.K1)
+        """tau for this sample; ``dt`` is the time since the previous update.
+
+        K1 is advanced by forward Euler over the elapsed interval with the rate of (28) found at
+        the previous sample, K1[k] = K1[k-1] + dt K1_dot[k-1], then used for tau[k]. Advancing
+        on arrival of the next sample lets an event-driven autopilot use the true interval.
+        """
+        if self._rate is not None:
+            self.K1 = self.K1 + dt * self._rate
+        if self._scalar is not None:
+            from autopilot.core import scalar
+
+            t, sl = scalar.antsmc_tau(self._scalar, self.gains, eta.tolist(), nu.tolist(),
+                                      ref.eta.tolist(), ref.eta_dot.tolist(),
+                                      ref.eta_ddot.tolist(), self.K1.tolist())
+            tau, s = np.array(t), np.array(sl)
+        else:
+            tau, s = control_tau(self.model, self.gains, eta, nu, ref, self.K1)
         self.s = s
         self.K1_k = self.K1
-        self.K1 = self.K1 + dt * K1_rate(self.gains, self.K1, s)
+        self._rate = K1_rate(self.gains, self.K1, s)
         return tau

@@ -113,6 +113,8 @@ class VehicleModel:
     weight: float
     buoyancy: float
     r_bz: float
+    height: float = 0.36  # m, hull height (Table 1), for the free surface
+    free_surface: bool = True  # plant: buoyancy falls above z = 0 (the paper has no surface)
     M: Mat = field(init=False, repr=False, compare=False)
     M_inv: Mat = field(init=False, repr=False, compare=False)
 
@@ -146,13 +148,17 @@ class VehicleModel:
     def damping_diag(self, nu: Vec) -> Vec:
         return -(np.asarray(self.lin_damping) + np.asarray(self.quad_damping) * np.abs(nu))
 
-    def g(self, eta: Vec) -> Vec:
-        """Restoring forces, eq. (9) with the yaw row 0 (ERRATA 4)."""
+    def g(self, eta: Vec, submerged: float = 1.0) -> Vec:
+        """Restoring forces, eq. (9) with the yaw row 0 (ERRATA 4).
+
+        ``submerged`` scales the buoyancy (the free surface of the plant, ``submerged_fraction``);
+        the controller's nominal model always uses 1.
+        """
         phi, theta = eta[3], eta[4]
         cphi, sphi = math.cos(phi), math.sin(phi)
         cth, sth = math.cos(theta), math.sin(theta)
-        wb = self.weight - self.buoyancy
-        B = self.buoyancy
+        B = self.buoyancy * submerged
+        wb = self.weight - B
         return np.array(
             [
                 wb * sth,

@@ -2,7 +2,7 @@
 
 tau = G^-1 (eta_ddot_d - f + Kp e + Kd e_dot + Ki integral(e)), with f, G of ERRATA 6. With the
 nominal model the closed loop of each axis is e_ddot + Kd e_dot + Kp e + Ki int(e) = 0. The
-integral is frozen while the mixer saturated on the previous step (conditional-integration
+error of a step whose command the mixer clipped is not integrated (conditional-integration
 anti-windup, as PX4's rate controllers do with the allocator's saturation flags).
 """
 
@@ -31,14 +31,18 @@ class ComputedTorquePid:
         self.model = model
         self.gains = gains
         self.integral: Vec = np.zeros(6)
+        self._pending: Vec | None = None  # error of the last update, integrated at the next
         self.K1_k: Vec = np.full(6, np.nan)  # no adaptive gain: logged as NaN
         self.s: Vec = np.full(6, np.nan)  # no sliding variable: logged as NaN
 
     def update(self, eta: Vec, nu: Vec, ref: Reference, dt: float, saturated: bool = False) -> Vec:
+        """tau for this sample; ``dt`` is the time since the previous update and ``saturated``
+        says whether the previous command was clipped (then its error is not integrated)."""
+        if self._pending is not None and not saturated:
+            self.integral = self.integral + dt * self._pending
         e, e_dot = tracking_errors(eta, J(eta) @ nu, ref)
+        self._pending = e
         g = self.gains
         v = ref.eta_ddot + g.Kp * e + g.Kd * e_dot + g.Ki * self.integral
         f, G = self.model.inertial_dynamics(eta, nu)
-        if not saturated:
-            self.integral = self.integral + dt * e
         return np.linalg.solve(G, v - f)

@@ -21,14 +21,27 @@ def body_current(eta: Vec, vc_ned: Vec) -> Vec:
     return nu_c
 
 
+def submerged_fraction(z: float, height: float) -> float:
+    """Free surface: z = 0 is the depth at which the top of the hull reaches the surface.
+
+    Below it (z >= 0) the vehicle is fully submerged, as the paper assumes; above it the
+    submerged fraction of a box hull of the given height falls linearly, 1 + z / height, to 0 at
+    z = -height. A positively buoyant vehicle floats where f B = W: z = -height (1 - W / B)
+    (-14 mm for the VTec U-IV).
+    """
+    if z >= 0.0:
+        return 1.0
+    return max(0.0, 1.0 + z / height)
+
+
 def nu_dot(model: VehicleModel, eta: Vec, nu: Vec, tau: Vec, vc_ned: Vec) -> Vec:
-    """Body acceleration, eq. (19) with ERRATA 7."""
+    """Body acceleration, eq. (19) with ERRATA 7, and the free surface on buoyancy."""
     nu_r = nu - body_current(eta, vc_ned)
     hydro = (
         model.C_RB(nu) @ nu
         + model.C_A(nu_r) @ nu_r
         + model.damping_diag(nu_r) * nu_r
-        + model.g(eta)
+        + model.g(eta, submerged_fraction(eta[2], model.height) if model.free_surface else 1.0)
     )
     return model.M_inv @ (tau - hydro)
 

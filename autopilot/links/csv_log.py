@@ -47,11 +47,36 @@ def write_csv(path: str | os.PathLike[str], rows: Arr) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="ascii", newline="\n") as fh:
-        fh.write(HEADER + "\n")
+    with CsvLogWriter(tmp) as w:
         for row in rows.tolist():
-            fh.write(",".join(map(repr, row)) + "\n")
+            w.write_row(row)
     os.replace(tmp, path)
+
+
+class CsvLogWriter:
+    """Streaming writer for long runs (the processes): one row per control step."""
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        self._fh = open(p, "w", encoding="ascii", newline="\n")  # noqa: SIM115
+        self._fh.write(HEADER + "\n")
+
+    def write_row(self, row: list[float]) -> None:
+        self._fh.write(",".join(map(repr, row)) + "\n")
+
+    def close(self) -> None:
+        self._fh.close()
+
+    def __enter__(self) -> CsvLogWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+NAN6 = [float("nan")] * 6
+NAN3 = [float("nan")] * 3
 
 
 def read_csv(path: str | os.PathLike[str]) -> Mapping[str, Arr]:

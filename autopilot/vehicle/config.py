@@ -26,6 +26,8 @@ def vehicle_model(p: ParamSet) -> VehicleModel:
         weight=p["MDL_WEIGHT"],
         buoyancy=p["MDL_BUOY"],
         r_bz=p["MDL_RBZ"],
+        height=p["MDL_HEIGHT"],
+        free_surface=bool(p["MDL_FREESURF"]),
     )
 
 

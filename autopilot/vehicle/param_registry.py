@@ -20,6 +20,11 @@ GROUPS = {
     "PID": "computed-torque PID baseline",
     "CUR": "water current model, eqs. (16)-(18) (ERRATA 8)",
     "SIM": "simulation settings",
+    "NAV": "navigation source: local origin and simulated sensor noise",
+    "ESC": "electronic speed controllers (simulated in SITL)",
+    "CAN": "DroneCAN node IDs",
+    "FS": "failsafe and health timeouts",
+    "SITL": "SITL process clock",
 }
 NAME_MAX = 16
 
@@ -98,6 +103,9 @@ _DEFS: list[ParamDef] = [
     _p("MDL_WEIGHT", 235.44, 0.0, 100000.0, "N", "weight W"),
     _p("MDL_BUOY", 245.0, 0.0, 100000.0, "N", "buoyancy B"),
     _p("MDL_RBZ", -0.10726, -10.0, 10.0, "m", "centre of buoyancy below the centre of mass, r_b,z"),
+    _p("MDL_HEIGHT", 0.36, 0.01, 10.0, "m", "hull height (Table 1): free-surface buoyancy loss"),
+    _p("MDL_FREESURF", 1, 0, 1, "-", "plant free surface: buoyancy falls above z = 0",
+       {0: "off (the paper's model)", 1: "on"}),
     # --- thrusters, eq. (10) (ERRATA 12)
     _p("THR_DELTA", 24.81, 0.0, 180.0, "deg", "horizontal thruster angle delta"),
     _p("THR_ALPHA", 75.92, 0.0, 180.0, "deg", "horizontal thruster angle alpha"),
@@ -141,6 +149,29 @@ _DEFS: list[ParamDef] = [
     _p("SIM_DT", 0.01, 1e-4, 1.0, "s", "fixed integration and control step"),
     _p("SIM_INTEG", 0, 0, 1, "-", "plant integrator", {0: "euler", 1: "rk4"}),
     _p("SIM_SEED", 1, 0, 2**24, "-", "seed of the current noise generator (exact in REAL32)"),
+    # --- navigation source (GlobalNavigationSolution); origin: Tecnologico de Monterrey
+    _p("NAV_ORIGIN_LAT", 25.6514, -90.0, 90.0, "deg", "latitude of the local NED origin"),
+    _p("NAV_ORIGIN_LON", -100.2895, -180.0, 180.0, "deg", "longitude of the local NED origin"),
+    _p("NAV_ORIGIN_ALT", 0.0, -1000.0, 10000.0, "m", "height of the water surface (z = 0)"),
+    _p("NAV_NOISE_POS", 0.0, 0.0, 100.0, "m", "SITL: position noise, standard deviation"),
+    _p("NAV_NOISE_ATT", 0.0, 0.0, 1.0, "rad", "SITL: attitude noise, standard deviation"),
+    _p("NAV_NOISE_VEL", 0.0, 0.0, 10.0, "m/s", "SITL: body velocity noise, standard deviation"),
+    _p("NAV_NOISE_RATE", 0.0, 0.0, 10.0, "rad/s", "SITL: body rate noise, standard deviation"),
+    # --- ESCs: thrust curve full scale is THR_MAX (autopilot/core/thrust_curve.py)
+    _p("ESC_TIMEOUT", 0.25, 0.01, 10.0, "s", "SITL: an ESC without commands this long stops"),
+    _p("ESC_STAT_HZ", 20.0, 1.0, 100.0, "Hz", "SITL: rate of esc.Status per ESC"),
+    _p("ESC_RPM_MAX", 3500.0, 1.0, 100000.0, "rpm", "SITL: rpm at full thrust (T ~ rpm^2)"),
+    _p("ESC_VOLT", 16.0, 0.0, 100.0, "V", "SITL: supply voltage reported"),
+    _p("ESC_AMP_MAX", 20.0, 0.0, 1000.0, "A", "SITL: current at full thrust (I ~ T^1.5)"),
+    # --- DroneCAN node IDs
+    _p("CAN_NODE_AP", 10, 1, 127, "-", "node ID of the autopilot"),
+    _p("CAN_NODE_NAV", 20, 1, 127, "-", "node ID of the navigation source"),
+    _p("CAN_NODE_ESC", 21, 1, 127, "-", "node ID of the ESCs (esc_index tells them apart)"),
+    # --- health timeouts (wall clock, see README "Time")
+    _p("FS_NAV_TMO", 0.5, 0.01, 60.0, "s", "navigation missing this long: reported stale"),
+    _p("FS_ESC_TMO", 1.0, 0.01, 60.0, "s", "ESC status missing this long: reported lost"),
+    # --- SITL clock
+    _p("SITL_LS_TMO", 0.5, 0.001, 60.0, "s", "lockstep: wall-clock wait for a command per step"),
 ]
 
 REGISTRY: dict[str, ParamDef] = {d.name: d for d in _DEFS}

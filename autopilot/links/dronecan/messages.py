@@ -8,11 +8,19 @@ array optimisation: on classic CAN the last dynamic array has no length prefix; 
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from autopilot.links.dronecan.bits import BitReader, BitWriter
+from autopilot.links.dronecan.bits import (
+    F32_MAX,
+    F64_MAX,
+    BitReader,
+    BitWriter,
+    f16_bits,
+    f16_value,
+)
 
 
 def _len_bits(max_size: int) -> int:
@@ -179,6 +187,94 @@ def decode_node_status(payload: bytes, tao: bool = True) -> NodeStatus:
     return NodeStatus(r.uint(32), r.uint(2), r.uint(3), r.uint(3), r.uint(16))
 
 
+def _check_len(name: str, seq: tuple[Any, ...], max_len: int) -> None:
+    if len(seq) > max_len:
+        raise ValueError(f"{name} has {len(seq)} elements, at most {max_len} allowed")
+
+
+def _tail_f16(r: BitReader, tao: bool, max_len: int) -> tuple[float, ...]:
+    if tao:
+        n = min(r.remaining // 16, max_len)
+    else:
+        n = r.uint(_len_bits(max_len))
+        if n > max_len:
+            raise ValueError(f"array length {n} > {max_len}")
+    return tuple(r.f16() for _ in range(n))
+
+
+# --- fast path for the navigation solution (classic CAN, the hot message) --------------------
+# Its first 456 bits (timestamp ... orientation) are byte-aligned; the 6-bit length of
+# pose_covariance then shifts everything after it by 6 bits. A byte-aligned field's v0 stream
+# bits are exactly its little-endian bytes, so the rest can be packed with struct and shifted as
+# one integer. Bit-exact with the generic functions above (tests compare all three ways).
+
+_NAV_HEAD = struct.Struct("<7sddffffHffff")  # timestamp bytes, lon, lat, 4 heights, qnh bits, q
+_F16_NAN = f16_bits(math.nan)
+
+
+def _f16(x: float) -> int:
+    return _F16_NAN if x != x and math.copysign(1.0, x) > 0 else f16_bits(x)
+
+
+def encode_nav_fast(m: GlobalNavigationSolution) -> bytes:
+    """encode_nav(m, tao=True), faster."""
+    qx, qy, qz, qw = (_clamp32(v) for v in m.orientation_xyzw)
+    head = _NAV_HEAD.pack(
+        (m.timestamp_us & 0xFFFFFFFFFFFFFF).to_bytes(7, "little"), _clamp64(m.longitude),
+        _clamp64(m.latitude), _clamp32(m.height_ellipsoid), _clamp32(m.height_msl),
+        _clamp32(m.height_agl), _clamp32(m.height_baro), _f16(m.qnh_hpa), qx, qy, qz, qw)
+    n_pose = len(m.pose_covariance)
+    _check_len("pose_covariance", m.pose_covariance, 36)
+    _check_len("velocity_covariance", m.velocity_covariance, 36)
+    rest = struct.pack(
+        f"<{n_pose}H6f3H{len(m.velocity_covariance)}H",
+        *(_f16(c) for c in m.pose_covariance),
+        *(_clamp32(v) for v in m.linear_velocity_body),
+        *(_clamp32(v) for v in m.angular_velocity_body),
+        *(_f16(v) for v in m.linear_acceleration_body),
+        *(_f16(c) for c in m.velocity_covariance))
+    nbits = 6 + 8 * len(rest)
+    pad = -nbits % 8
+    tail = ((n_pose << (8 * len(rest))) | int.from_bytes(rest, "big")) << pad
+    return head + tail.to_bytes((nbits + pad) // 8, "big")
+
+
+def decode_nav_fast(payload: bytes) -> GlobalNavigationSolution:
+    """decode_nav(payload, tao=True), faster."""
+    if len(payload) < _NAV_HEAD.size + 1:
+        raise ValueError(f"payload too short for a navigation solution: {len(payload)} bytes")
+    ts, lon, lat, h_ell, h_msl, h_agl, h_baro, qnh, qx, qy, qz, qw = _NAV_HEAD.unpack_from(payload)
+    body = payload[_NAV_HEAD.size:]
+    nb = len(body)
+    big = int.from_bytes(body, "big")
+    n_pose = big >> (8 * nb - 6)
+    if n_pose > 36:
+        raise ValueError(f"pose_covariance length {n_pose} > 36")
+    rest = ((big << 6) & ((1 << (8 * nb)) - 1)).to_bytes(nb, "big")  # re-aligned after the length
+    spare = 8 * nb - 6 - 16 * n_pose - 240  # bits left for the tail array after the fixed fields
+    if spare < 0:
+        raise ValueError("payload too short for a navigation solution")
+    n_vel = min(spare // 16, 36)
+    vals = struct.unpack_from(f"<{n_pose}H6f3H{n_vel}H", rest)
+    f16v = f16_value
+    pose = tuple(f16v(h) for h in vals[:n_pose])
+    lin = vals[n_pose:n_pose + 3]
+    ang = vals[n_pose + 3:n_pose + 6]
+    acc = tuple(f16v(h) for h in vals[n_pose + 6:n_pose + 9])
+    vel = tuple(f16v(h) for h in vals[n_pose + 9:])
+    return GlobalNavigationSolution(
+        int.from_bytes(ts, "little"), lon, lat, h_ell, h_msl, h_agl, h_baro, f16v(qnh),
+        (qx, qy, qz, qw), pose, lin, ang, acc, vel)  # type: ignore[arg-type]
+
+
+def _clamp32(x: float) -> float:
+    return x if x != x else min(max(x, -F32_MAX), F32_MAX)
+
+
+def _clamp64(x: float) -> float:
+    return x if x != x else min(max(x, -F64_MAX), F64_MAX)
+
+
 # --- registry ------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -197,8 +293,16 @@ class MessageType:
         object.__setattr__(self, "base_crc", crc16(self.signature.to_bytes(8, "little")))
 
 
+def _encode_nav(m: GlobalNavigationSolution, tao: bool = True) -> bytes:
+    return encode_nav_fast(m) if tao else encode_nav(m, tao)
+
+
+def _decode_nav(payload: bytes, tao: bool = True) -> GlobalNavigationSolution:
+    return decode_nav_fast(payload) if tao else decode_nav(payload, tao)
+
+
 NAV = MessageType("uavcan.navigation.GlobalNavigationSolution", 2000, 0x463B10CCCBE51C3D,
-                  encode_nav, decode_nav, GlobalNavigationSolution)
+                  _encode_nav, _decode_nav, GlobalNavigationSolution)
 RAW_COMMAND = MessageType("uavcan.equipment.esc.RawCommand", 1030, 0x217F5C87D7EC951D,
                           encode_raw_command, decode_raw_command, RawCommand)
 ESC_STATUS = MessageType("uavcan.equipment.esc.Status", 1034, 0xA9AF28AEA2FBB254,
@@ -207,18 +311,3 @@ NODE_STATUS = MessageType("uavcan.protocol.NodeStatus", 341, 0x0F0868D0C1A7C6F1,
                           encode_node_status, decode_node_status, NodeStatus)
 BY_DTID: dict[int, MessageType] = {t.dtid: t for t in (NAV, RAW_COMMAND, ESC_STATUS, NODE_STATUS)}
 BY_TYPE: dict[type, MessageType] = {t.py_type: t for t in BY_DTID.values()}
-
-
-def _check_len(name: str, seq: tuple[Any, ...], max_len: int) -> None:
-    if len(seq) > max_len:
-        raise ValueError(f"{name} has {len(seq)} elements, at most {max_len} allowed")
-
-
-def _tail_f16(r: BitReader, tao: bool, max_len: int) -> tuple[float, ...]:
-    if tao:
-        n = min(r.remaining // 16, max_len)
-    else:
-        n = r.uint(_len_bits(max_len))
-        if n > max_len:
-            raise ValueError(f"array length {n} > {max_len}")
-    return tuple(r.f16() for _ in range(n))

@@ -10,6 +10,7 @@ frame padded to a valid FD length, as the ``dronecan`` package does.
 
 from __future__ import annotations
 
+import binascii
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -19,25 +20,12 @@ SOT, EOT, TOGGLE = 0x80, 0x40, 0x20
 FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
 
 
-def _crc_table() -> list[int]:
-    table = []
-    for byte in range(256):
-        crc = byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
-        table.append(crc & 0xFFFF)
-    return table
-
-
-_CRC_TABLE = _crc_table()
-
-
 def crc16(data: bytes, crc: int = 0xFFFF) -> int:
-    """CRC-16-CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection; check '123456789' = 0x29B1)."""
-    table = _CRC_TABLE
-    for b in data:
-        crc = ((crc << 8) & 0xFFFF) ^ table[((crc >> 8) ^ b) & 0xFF]
-    return crc
+    """CRC-16-CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection; check '123456789' = 0x29B1).
+
+    ``binascii.crc_hqx`` is exactly this CRC with a caller-supplied initial value, in C.
+    """
+    return binascii.crc_hqx(data, crc)
 
 
 def message_can_id(priority: int, dtid: int, source: int) -> int:

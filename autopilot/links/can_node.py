@@ -1,0 +1,114 @@
+"""A DroneCAN endpoint on a python-can bus: publish messages, receive decoded transfers.
+
+One object may speak for several node IDs (the SITL hosts the navigation source and the ESCs);
+frames from its own node IDs that the bus loops back are dropped before reassembly. Every
+received frame that cannot be used is counted (``stats``) and ignored, never raised.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
+
+import can
+
+from autopilot.links.can_frames import Frame, frame_io
+from autopilot.links.dronecan import messages as M
+from autopilot.links.dronecan.transport import Reassembler, RxStats, to_frames
+
+# DroneCAN priorities (0 highest ... 31 lowest)
+PRIORITY = {M.RAW_COMMAND.dtid: 8, M.NAV.dtid: 12, M.ESC_STATUS.dtid: 20, M.NODE_STATUS.dtid: 24}
+
+
+@dataclass(frozen=True, slots=True)
+class Received:
+    message: Any  # a dataclass of autopilot.links.dronecan.messages
+    source: int
+    transfer_id: int
+    timestamp: float  # monotonic receive time, s
+
+
+class CanNode:
+    def __init__(self, bus: can.BusABC, node_ids: Iterable[int], fd: bool = False,
+                 listeners: Iterable[can.Listener] = ()) -> None:
+        self.io = frame_io(bus)
+        self.channel = str(getattr(bus, "uuv_description", None) or bus.channel_info)
+        self.node_ids = frozenset(node_ids)
+        self.fd = fd
+        self.reassembler = Reassembler(M.BY_DTID)
+        self.listeners = list(listeners)
+        self._tid: dict[tuple[int, int], int] = {}
+        self.frames_sent = 0
+        self.send_errors = 0
+
+    @property
+    def stats(self) -> RxStats:
+        return self.reassembler.stats
+
+    def publish(self, message: Any, source: int, transfer_id: int | None = None) -> int:
+        """Broadcast a message from node ``source``; returns the transfer ID used."""
+        mtype = M.BY_TYPE[type(message)]
+        key = (mtype.dtid, source)
+        if transfer_id is None:
+            transfer_id = self._tid.get(key, -1) + 1
+        transfer_id &= 0x1F
+        self._tid[key] = transfer_id
+        can_id, frames = to_frames(mtype, mtype.encode(message, not self.fd), source, transfer_id,
+                                   PRIORITY[mtype.dtid], self.fd)
+        for data in frames:
+            fd = self.fd and len(data) > 8
+            try:
+                self.io.send(can_id, data, fd)
+                self.frames_sent += 1
+            except can.CanError:
+                self.send_errors += 1
+                return transfer_id
+            if self.listeners:
+                self._log(Frame(can_id, data, True, fd, 0.0), rx=False)
+        return transfer_id
+
+    def poll(self, timeout: float | None) -> list[Received]:
+        """Wait up to ``timeout`` for a frame, then drain what is queued; decoded transfers."""
+        out: list[Received] = []
+        frame = self._recv(timeout)
+        while frame is not None:
+            self._handle(frame, out)
+            frame = self._recv(0.0)
+        return out
+
+    def _recv(self, timeout: float | None) -> Frame | None:
+        try:
+            return self.io.recv(timeout)
+        except can.CanError:
+            self.stats.count("bus_error")
+            return None
+
+    def _handle(self, f: Frame, out: list[Received]) -> None:
+        can_id = f.can_id
+        if f.extended and (can_id & 0x7F) in self.node_ids and not can_id & 0x80:
+            return  # our own frame, looped back by the bus
+        if self.listeners:
+            self._log(f, rx=True)
+        tr = self.reassembler.feed(can_id, f.data, f.extended, f.fd, f.timestamp)
+        if tr is None:
+            return
+        try:
+            decoded = tr.mtype.decode(tr.payload, not tr.fd)
+        except ValueError:
+            self.stats.count("malformed")
+            return
+        out.append(Received(decoded, tr.source, tr.transfer_id, f.timestamp))
+
+    def _log(self, f: Frame, rx: bool) -> None:
+        msg = can.Message(timestamp=time.time(), arbitration_id=f.can_id,
+                          is_extended_id=f.extended, data=f.data, is_fd=f.fd, is_rx=rx,
+                          channel=self.channel, check=False)
+        for listener in self.listeners:
+            listener.on_message_received(msg)
+
+    def close(self) -> None:
+        for listener in self.listeners:
+            listener.stop()
+        self.io.close()

@@ -1,0 +1,186 @@
+"""``uuv-autopilot``: the autopilot process. CAN in (navigation, ESC status), CAN out (commands).
+
+One control step per navigation sample, timed by the sample's timestamp; the process never
+sleeps to pace control. The RawCommand answering a sample carries that sample's transfer ID,
+which is how a lockstep SITL recognises the answer (a plain incrementing ID to any other node).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable, Sequence
+
+import can
+import numpy as np
+
+from autopilot.cli_common import (
+    ArgumentParser,
+    add_can_options,
+    add_param_options,
+    fail,
+    on_stop_signals,
+    params_from_args,
+)
+from autopilot.core.geodesy import Origin
+from autopilot.core.reference import TRAJECTORIES
+from autopilot.core.thrust_curve import command_from_thrust, thrust_from_command
+from autopilot.links.can_bus import CanBusError, open_bus
+from autopilot.links.can_node import CanNode, Received
+from autopilot.links.csv_log import NAN3, NAN6, CsvLogWriter
+from autopilot.links.dronecan.messages import (
+    EscStatus,
+    GlobalNavigationSolution,
+    NodeStatus,
+    RawCommand,
+)
+from autopilot.links.parm_file import ParamFileError
+from autopilot.vehicle.control_loop import CONTROLLERS
+from autopilot.vehicle.nav_input import BadNavigation, nav_sample
+from autopilot.vehicle.param_registry import ParamError, ParamSet
+from autopilot.vehicle.vehicle import Vehicle
+
+PROG = "uuv-autopilot"
+HEALTH_PERIOD = 0.1  # s wall
+POLL = 0.05  # s wall: the longest the loop blocks when the bus is silent
+
+
+class AutopilotProcess:
+    def __init__(self, params: ParamSet, node: CanNode, vehicle: Vehicle,
+                 log: CsvLogWriter | None = None, say: Callable[[str], None] = print) -> None:
+        self.params = params
+        self.node = node
+        self.vehicle = vehicle
+        self.log = log
+        self.say = say
+        self.origin = Origin.from_degrees(params["NAV_ORIGIN_LAT"], params["NAV_ORIGIN_LON"],
+                                          params["NAV_ORIGIN_ALT"])
+        self.node_id = int(params["CAN_NODE_AP"])
+        self.nav_id = int(params["CAN_NODE_NAV"])
+        self.esc_id = int(params["CAN_NODE_ESC"])
+        self.full_scale = params["THR_MAX"]
+        self.stop_requested = False
+        self.commands_sent = 0
+        self._boot = time.monotonic()
+        self._bad_reported = 0
+
+    def handle(self, r: Received) -> None:
+        m = r.message
+        if isinstance(m, GlobalNavigationSolution):
+            if r.source != self.nav_id:
+                return
+            try:
+                sample = nav_sample(m, self.origin)
+            except BadNavigation:
+                self.vehicle._reject("non_finite")
+                return
+            thrust = self.vehicle.on_nav(sample, r.timestamp)
+            if thrust is None:
+                return
+            cmd = command_from_thrust(thrust, self.full_scale)
+            self.node.publish(RawCommand(cmd), self.node_id, transfer_id=r.transfer_id)
+            self.commands_sent += 1
+            if self.log is not None:
+                self._log_row(sample.t, sample.eta, sample.nu, cmd)
+        elif isinstance(m, EscStatus) and r.source == self.esc_id:
+            self.vehicle.on_esc_status(m.esc_index, r.timestamp)
+
+    def _log_row(self, t: float, eta: np.ndarray, nu: np.ndarray, cmd: tuple[int, ...]) -> None:
+        assert self.log is not None
+        out = self.vehicle.last_output
+        applied = thrust_from_command(cmd, self.full_scale).tolist()
+        if out is None:
+            ref, k1, s = NAN6, NAN6, NAN6
+        else:
+            ref, k1, s = out.ref.eta.tolist(), out.K1.tolist(), out.s.tolist()
+        self.log.write_row([t, *eta.tolist(), *nu.tolist(), *ref, *applied, *k1, *s, *NAN3])
+
+    def run(self) -> None:
+        next_status = time.monotonic()
+        next_health = next_status
+        while not self.stop_requested:
+            for r in self.node.poll(POLL):
+                self.handle(r)
+            wall = time.monotonic()
+            if wall >= next_status:
+                health = 0 if self.vehicle.health.nav_ok else 1
+                self.node.publish(NodeStatus(uptime_sec=int(wall - self._boot), health=health),
+                                  self.node_id)
+                next_status += 1.0
+            if wall >= next_health:
+                self.vehicle.check_health(wall)
+                next_health = wall + HEALTH_PERIOD
+                self._report(wall)
+
+    def _report(self, wall: float) -> None:
+        for event in self.vehicle.take_events():
+            self.say(event)
+        st = self.node.stats
+        if st.error_total > self._bad_reported:
+            self.say(f"CAN: {st.error_total - self._bad_reported} bad frames ignored "
+                     f"(total {dict(sorted(st.errors.items()))})")
+            self._bad_reported = st.error_total
+        if self.node.send_errors:
+            self.say(f"CAN: {self.node.send_errors} frames could not be sent (bus error)")
+            self.node.send_errors = 0
+
+
+def build_parser() -> ArgumentParser:
+    ap = ArgumentParser(prog=PROG, description="The VTec U-IV autopilot: ANTSMC and thruster "
+                        "mixer on DroneCAN.")
+    add_param_options(ap)
+    add_can_options(ap)
+    ap.add_argument("--controller", choices=CONTROLLERS, default="antsmc")
+    ap.add_argument("--trajectory", choices=TRAJECTORIES, default="hold",
+                    help="reference flown once armed (default hold: the pose at arming)")
+    ap.add_argument("--arm-on-start", action="store_true",
+                    help="test aid: arm at the first navigation sample (no ground station)")
+    ap.add_argument("--log", metavar="CSV", help="controller-side run log (CSV schema of uuv-sim)")
+    ap.add_argument("--can-log", metavar="FILE", help="record every CAN frame (python-can format)")
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args: argparse.Namespace = build_parser().parse_args(argv)
+    try:
+        params = params_from_args(args)
+    except (ParamError, ParamFileError) as exc:
+        fail(PROG, str(exc))
+    listeners: list[can.Listener] = []
+    if args.can_log:
+        try:
+            listeners.append(can.Logger(args.can_log))
+        except (OSError, ValueError) as exc:
+            fail(PROG, f"cannot write CAN log {args.can_log}: {exc}")
+    try:
+        bus = open_bus(args.can_interface, args.can_channel, args.can_fd)
+    except CanBusError as exc:
+        fail(PROG, str(exc), code=1)
+    node = CanNode(bus, {int(params["CAN_NODE_AP"])}, fd=args.can_fd, listeners=listeners)
+    vehicle = Vehicle(params, args.controller, args.trajectory)
+    if args.arm_on_start:
+        vehicle.arm()
+    log = CsvLogWriter(args.log) if args.log else None
+    proc = AutopilotProcess(params, node, vehicle, log,
+                            say=lambda m: print(f"{PROG}: {m}", flush=True))
+
+    def stop() -> None:
+        proc.stop_requested = True
+
+    on_stop_signals(stop)
+    print(f"{PROG}: node {proc.node_id} on {node.channel}, {args.controller}, trajectory "
+          f"{args.trajectory}, {'armed' if vehicle.armed else 'disarmed'}", flush=True)
+    try:
+        proc.run()
+    finally:
+        if log is not None:
+            log.close()
+        node.close()
+    print(f"{PROG}: stopped after {vehicle.samples} navigation samples, "
+          f"{proc.commands_sent} commands", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,95 @@
+"""One control step: reference -> controller -> mixer. Shared by uuv-sim and uuv-autopilot.
+
+The loop is event-driven: ``step(t, eta, nu)`` is called once per navigation sample, and the
+interval to the previous sample is what the controller's internal states integrate over.
+The reference trajectory starts at ``start(t0, eta0)`` (arming): its time is t - t0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from autopilot.core.allocation import ThrusterGeometry, mix
+from autopilot.core.antsmc import Antsmc
+from autopilot.core.model import Vec, VehicleModel
+from autopilot.core.pid import ComputedTorquePid
+from autopilot.core.reference import Reference, ReferenceFn, trajectory
+from autopilot.core.scalar import ScalarMixer
+from autopilot.vehicle import config
+from autopilot.vehicle.param_registry import ParamSet
+
+CONTROLLERS = ("antsmc", "pid")
+
+
+@dataclass(frozen=True, slots=True)
+class ControlOutput:
+    thrust: Vec  # N, after saturation: what is commanded to the thrusters
+    saturated: NDArray[np.bool_]  # per thruster
+    tau: Vec  # controller's desired generalised force
+    ref: Reference
+    K1: Vec  # NaN for controllers without adaptive gains
+    s: Vec  # NaN for controllers without a sliding surface
+    finite: bool  # False: the controller produced a non-finite tau; thrust is zero
+
+
+def make_controller(name: str, model: VehicleModel, params: ParamSet, fast: bool = True
+                    ) -> Antsmc | ComputedTorquePid:
+    if name == "antsmc":
+        return Antsmc(model, config.antsmc_gains(params), fast)
+    if name == "pid":
+        return ComputedTorquePid(model, config.pid_gains(params))
+    raise ValueError(f"unknown controller {name!r} (known: {', '.join(CONTROLLERS)})")
+
+
+class ControlLoop:
+    def __init__(self, params: ParamSet, controller: str = "antsmc",
+                 trajectory_name: str = "paper-helix", fast: bool = True) -> None:
+        """``fast``: scalar paths for ANTSMC and mixer (``autopilot.core.scalar``); False runs
+        the readable numpy references."""
+        self.model = config.vehicle_model(params)
+        self.geom: ThrusterGeometry = config.thruster_geometry(params)
+        self.controller_name = controller
+        self.trajectory_name = trajectory_name
+        self._params = params
+        self.fast = fast
+        self._mixer = ScalarMixer(self.geom) if fast else None
+        self.ctrl = make_controller(controller, self.model, params, fast)
+        self.t0 = 0.0
+        self._ref: ReferenceFn | None = None
+        self._t_last: float | None = None
+        self._saturated = False
+
+    @property
+    def started(self) -> bool:
+        return self._ref is not None
+
+    def start(self, t0: float, eta0: Vec) -> None:
+        """Begin tracking at time t0 from pose eta0 (fresh controller state)."""
+        self.ctrl = make_controller(self.controller_name, self.model, self._params, self.fast)
+        self.t0 = t0
+        self._ref = trajectory(self.trajectory_name, np.array(eta0, dtype=float))
+        self._t_last = None
+        self._saturated = False
+
+    def step(self, t: float, eta: Vec, nu: Vec) -> ControlOutput:
+        if self._ref is None:
+            self.start(t, eta)
+        assert self._ref is not None
+        dt = 0.0 if self._t_last is None else t - self._t_last
+        self._t_last = t
+        ref = self._ref(t - self.t0)
+        tau = self.ctrl.update(eta, nu, ref, dt, self._saturated)
+        finite = bool(np.isfinite(tau).all())
+        if not finite:
+            tau = np.zeros(6)
+        if self._mixer is not None:
+            T, sat = self._mixer.mix(tau.tolist())
+            thrust, saturated = np.array(T), np.array(sat)
+        else:
+            mixed = mix(self.geom, tau)
+            thrust, saturated = mixed.thrust, mixed.saturated
+        self._saturated = bool(saturated.any())
+        return ControlOutput(thrust, saturated, tau, ref, self.ctrl.K1_k, self.ctrl.s, finite)

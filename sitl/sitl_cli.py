@@ -1,0 +1,116 @@
+"""``uuv-sitl``: the SITL process (plant, currents, simulated navigation source and ESCs on CAN)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Sequence
+
+import can
+
+from autopilot.cli_common import (
+    ArgumentParser,
+    add_can_options,
+    add_param_options,
+    fail,
+    on_stop_signals,
+    params_from_args,
+)
+from autopilot.core.currents import CURRENT_MODEL_NAMES
+from autopilot.links.can_bus import CanBusError, open_bus
+from autopilot.links.can_node import CanNode
+from autopilot.links.csv_log import CsvLogWriter
+from autopilot.links.parm_file import ParamFileError
+from autopilot.vehicle.param_registry import ParamError, ParamSet
+from sitl.plant_runner import SimulationDiverged
+from sitl.sitl_process import SitlProcess
+
+PROG = "uuv-sitl"
+
+
+def build_parser() -> ArgumentParser:
+    ap = ArgumentParser(prog=PROG, description="Simulate the VTec U-IV and its CAN navigation "
+                        "source and ESCs for uuv-autopilot.")
+    ap.add_argument("--speedup", type=float, default=1.0,
+                    help="0 = lockstep as fast as possible, N = N x real time (default 1)")
+    ap.add_argument("--duration", type=float, help="simulated seconds, then stop (default: run "
+                    "until Ctrl-C / SIGTERM)")
+    ap.add_argument("--currents", choices=tuple(CURRENT_MODEL_NAMES),
+                    help="current model (parameter CUR_MODEL)")
+    ap.add_argument("--seed", type=int, help="current noise seed (parameter SIM_SEED)")
+    ap.add_argument("--start-timeout", type=float, default=30.0, metavar="S",
+                    help="lockstep: wall seconds to wait for the autopilot (default 30)")
+    add_param_options(ap)
+    add_can_options(ap)
+    ap.add_argument("--log", metavar="CSV", help="plant-side run log (CSV schema of uuv-sim)")
+    ap.add_argument("--can-log", metavar="FILE",
+                    help="record every CAN frame (python-can format by extension; .log = candump)")
+    return ap
+
+
+def resolve(args: argparse.Namespace) -> ParamSet:
+    params = params_from_args(args)
+    if args.currents is not None:
+        params.set("CUR_MODEL", int(CURRENT_MODEL_NAMES[args.currents]))
+    if args.seed is not None:
+        params.set("SIM_SEED", args.seed)
+    return params
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if not (math.isfinite(args.speedup) and args.speedup >= 0):
+        fail(PROG, f"--speedup must be 0 (lockstep) or a positive factor, got {args.speedup:g}")
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        fail(PROG, f"--duration must be a positive number of seconds, got {args.duration:g}")
+    try:
+        params = resolve(args)
+    except (ParamError, ParamFileError) as exc:
+        fail(PROG, str(exc))
+    listeners: list[can.Listener] = []
+    if args.can_log:
+        try:
+            listeners.append(can.Logger(args.can_log))
+        except (OSError, ValueError) as exc:
+            fail(PROG, f"cannot write CAN log {args.can_log}: {exc}")
+    try:
+        bus = open_bus(args.can_interface, args.can_channel, args.can_fd)
+    except CanBusError as exc:
+        fail(PROG, str(exc), code=1)
+    node = CanNode(bus, {int(params["CAN_NODE_NAV"]), int(params["CAN_NODE_ESC"])},
+                   fd=args.can_fd, listeners=listeners)
+    log = CsvLogWriter(args.log) if args.log else None
+    proc = SitlProcess(params, node, args.speedup, args.duration, log, args.start_timeout,
+                       say=lambda m: print(f"{PROG}: {m}", flush=True))
+
+    def stop() -> None:
+        proc.stop_requested = True
+
+    on_stop_signals(stop)
+    mode = "lockstep" if args.speedup == 0 else f"{args.speedup:g}x real time"
+    print(f"{PROG}: {mode}, dt {params['SIM_DT']:g} s, bus "
+          f"{node.channel}, nodes nav {int(params['CAN_NODE_NAV'])} "
+          f"esc {int(params['CAN_NODE_ESC'])}", flush=True)
+    code = 0
+    try:
+        report = proc.run()
+    except SimulationDiverged as exc:
+        print(f"{PROG}: error: simulation diverged: {exc}", file=sys.stderr)
+        report = proc.report
+        code = 1
+    finally:
+        if log is not None:
+            log.close()
+        node.close()
+    st = node.stats
+    print(f"{PROG}: simulated {report.sim_time:.2f} s in {report.wall_time:.2f} s wall "
+          f"({report.speed:.1f}x real time), {report.steps} steps, lockstep misses "
+          f"{report.lockstep_misses}, overruns {report.overruns}, ESC timeouts "
+          f"{report.esc_timeouts}, frames rx {st.frames} bad {st.error_total}"
+          + (f" {dict(sorted(st.errors.items()))}" if st.errors else ""), flush=True)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
