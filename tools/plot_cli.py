@@ -1,44 +1,76 @@
-"""``uuv-plot run.csv --out DIR``: the paper's Figs. 2-7 from a uuv-sim log."""
+"""``uuv-plot run.csv [more.csv ...] --out DIR``: the paper's Figs. 2-7 from run logs.
+
+Several logs of one run (``uuv-stack --log-dir``: the SITL's ``sitl.csv`` and the autopilot's
+``autopilot.csv``) are joined on t, each supplying the columns it knows. ``--metrics`` prints
+the metrics table of ``uuv-sim`` for the (joined) log.
+"""
 
 from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
 
+import numpy as np
+
 from autopilot.cli_common import ArgumentParser, fail
-from autopilot.links.csv_log import CsvLogError, read_csv
+from autopilot.links.csv_log import CsvLogError, merge_logs, read_csv
 from autopilot.links.parm_file import ParamFileError, load_parm_files
 from autopilot.vehicle import config
+from sitl.metrics import compute_metrics
 
 PROG = "uuv-plot"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = ArgumentParser(prog=PROG, description="Write the paper's Figs. 2-7 (PNG) from a run log.")
-    ap.add_argument("log", help="CSV written by uuv-sim --log")
+    ap = ArgumentParser(prog=PROG, description="Write the paper's Figs. 2-7 (PNG) from run logs.")
+    ap.add_argument("logs", nargs="+", metavar="LOG", help="CSV written by uuv-sim, uuv-sitl or "
+                    "uuv-autopilot --log (several: joined on t)")
     ap.add_argument("--out", default="plots", metavar="DIR", help="output folder (default plots)")
     ap.add_argument("--params", nargs="+", default=[], metavar="FILE",
                     help=".parm files of the run (model for Fig. 3, thrust limit for Fig. 7)")
+    ap.add_argument("--metrics", action="store_true", help="also print the metrics table")
+    ap.add_argument("--no-figures", action="store_true", help="only --metrics")
     args = ap.parse_args(argv)
     try:
         params = load_parm_files(args.params)
     except ParamFileError as exc:
         fail(PROG, str(exc))
-    try:
-        log = read_csv(args.log)
-    except FileNotFoundError:
-        fail(PROG, f"{args.log}: no such file")
-    except (CsvLogError, OSError, UnicodeDecodeError) as exc:
-        fail(PROG, f"{args.log}: cannot read log ({exc})" if not isinstance(exc, CsvLogError)
-             else str(exc))
-    from tools.figures import write_figures
+    logs = []
+    for path in args.logs:
+        try:
+            logs.append(read_csv(path))
+        except FileNotFoundError:
+            fail(PROG, f"{path}: no such file")
+        except CsvLogError as exc:
+            fail(PROG, str(exc))
+        except (OSError, UnicodeDecodeError) as exc:
+            fail(PROG, f"{path}: cannot read log ({exc})")
+    log = logs[0] if len(logs) == 1 else merge_logs(logs)
+    if log["t"].size == 0:
+        fail(PROG, "the logs have no time stamps in common")
+    model = config.vehicle_model(params)
+    if args.metrics:
+        from sitl.sim_cli import format_metrics
 
-    try:
-        paths = write_figures(log, args.out, config.vehicle_model(params), params["THR_MAX"])
-    except OSError as exc:
-        fail(PROG, f"cannot write figures: {exc.filename}: {exc.strerror}", code=1)
-    for p in paths:
-        print(p)
+        cols = {k: np.column_stack([log[c] for c in v]) for k, v in {
+            "eta": ("x", "y", "z", "phi", "theta", "psi"),
+            "eta_d": ("x_d", "y_d", "z_d", "phi_d", "theta_d", "psi_d"),
+            "thrust": tuple(f"T{i}" for i in range(1, 7)),
+            "s": ("s_x", "s_y", "s_z", "s_phi", "s_theta", "s_psi"),
+            "vc": ("vc_n", "vc_e", "vc_d")}.items()}
+        saturated = np.abs(cols["thrust"]) >= params["THR_MAX"] * (1 - 1e-12)
+        m = compute_metrics(model, log["t"], cols["eta"], cols["eta_d"], cols["thrust"],
+                            saturated, cols["s"], np.nan_to_num(cols["vc"]))
+        print(format_metrics(m, f"{' + '.join(args.logs)} ({log['t'].size} rows)"))
+    if not args.no_figures:
+        from tools.figures import write_figures
+
+        try:
+            paths = write_figures(log, args.out, model, params["THR_MAX"])
+        except OSError as exc:
+            fail(PROG, f"cannot write figures: {exc.filename}: {exc.strerror}", code=1)
+        for p in paths:
+            print(p)
     return 0
 
 

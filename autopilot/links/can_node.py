@@ -35,6 +35,9 @@ class CanNode:
                  listeners: Iterable[can.Listener] = ()) -> None:
         self.io = frame_io(bus)
         self.channel = str(getattr(bus, "uuv_description", None) or bus.channel_info)
+        # channel token for CAN logs: candump-style names have no ':' or spaces
+        chan = str(getattr(bus, "channel", "") or "")
+        self.log_channel = chan if chan.isidentifier() else type(bus).__name__
         self.node_ids = frozenset(node_ids)
         self.fd = fd
         self.reassembler = Reassembler(M.BY_DTID)
@@ -104,7 +107,7 @@ class CanNode:
     def _log(self, f: Frame, rx: bool) -> None:
         msg = can.Message(timestamp=time.time(), arbitration_id=f.can_id,
                           is_extended_id=f.extended, data=f.data, is_fd=f.fd, is_rx=rx,
-                          channel=self.channel, check=False)
+                          channel=self.log_channel, check=False)
         for listener in self.listeners:
             listener.on_message_received(msg)
 

@@ -79,6 +79,30 @@ NAN6 = [float("nan")] * 6
 NAN3 = [float("nan")] * 3
 
 
+def merge_logs(logs: list[Mapping[str, Arr]]) -> dict[str, Arr]:
+    """Join logs of one run (the SITL's plant side, the autopilot's controller side) on t.
+
+    Rows are matched on t rounded to the microsecond (the navigation timestamp resolution);
+    only rows present in every log are kept; for each column the first finite value wins.
+    """
+    keys = [np.rint(np.asarray(log["t"]) * 1e6).astype(np.int64) for log in logs]
+    common = keys[0]
+    for k in keys[1:]:
+        common = np.intersect1d(common, k)
+    out: dict[str, Arr] = {}
+    index = [np.searchsorted(k, common) if np.all(np.diff(k) > 0)
+             else np.array([np.flatnonzero(k == c)[0] for c in common]) for k in keys]
+    for name in COLUMNS:
+        merged = np.full(common.size, np.nan)
+        for log, idx in zip(logs, index, strict=True):
+            col = np.asarray(log[name])[idx]
+            fill = ~np.isfinite(merged) & np.isfinite(col)
+            merged[fill] = col[fill]
+        out[name] = merged
+    out["t"] = common * 1e-6
+    return out
+
+
 def read_csv(path: str | os.PathLike[str]) -> Mapping[str, Arr]:
     """Read a log back as a column name -> array mapping; reject a wrong header."""
     with open(path, encoding="ascii") as fh:
