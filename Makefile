@@ -16,10 +16,14 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	@touch $(STAMP)
 
-# The main job: the paper's scenario (section 4.1) in-process, metrics table and Figs. 2-7,
-# then ANTSMC vs PID side by side, currents off and paper currents for a few seeds.
+# The main job: the paper's scenario (section 4.1) on the full stack, uuv-autopilot and
+# uuv-sitl as two processes over the virtual CAN bus in lockstep; metrics table and
+# Figs. 2-7 from their logs; then ANTSMC vs PID side by side in-process, currents off and
+# paper currents for a few seeds.
 demo: $(STAMP)
-	$(BIN)/uuv-sim --log $(OUT)/paper-helix.csv --plots $(OUT)/plots
+	$(BIN)/uuv-stack --speedup 0 --duration 100 --arm-on-start --trajectory paper-helix \
+		--log-dir $(OUT)/stack
+	$(BIN)/uuv-plot $(OUT)/stack/sitl.csv $(OUT)/stack/autopilot.csv --metrics --out $(OUT)/plots
 	$(BIN)/python -m tools.compare --seeds 1 2 3 --markdown $(OUT)/compare.md
 
 test: $(STAMP)

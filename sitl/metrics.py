@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from autopilot.core.angles import wrap_to_pi
 from autopilot.core.model import Vec, VehicleModel
@@ -72,7 +73,7 @@ def compute_metrics(
     eta: Vec,
     eta_d: Vec,
     thrust: Vec,
-    saturated: Vec,
+    saturated: NDArray[np.bool_],
     s: Vec,
     vc_ned: Vec,
     t_settle: float = T_SETTLE,

@@ -41,6 +41,9 @@ def build_parser() -> ArgumentParser:
     ap.add_argument("--log", metavar="CSV", help="write the run log (CSV schema in the README)")
     ap.add_argument("--plots", metavar="DIR", help="write the paper's Figs. 2-7 as PNGs")
     ap.add_argument("--quiet", action="store_true", help="do not print the metrics table")
+    ap.add_argument("--reference", action="store_true",
+                    help="run the readable numpy reference implementation instead of the "
+                    "scalar fast path (same equations, slower)")
     return ap
 
 
@@ -98,7 +101,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         fail(PROG, f"--duration {args.duration:g} s is shorter than one step "
                    f"({params['SIM_DT']:g} s)")
     try:
-        result = simulate(params, args.duration, args.controller, args.scenario)
+        result = simulate(params, args.duration, args.controller, args.scenario,
+                          fast=not args.reference)
     except SimulationDiverged as exc:
         fail(PROG, f"simulation diverged: {exc}", code=1)
     metrics = result_metrics(params, result)

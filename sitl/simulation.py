@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from autopilot.core.model import Vec
 from autopilot.vehicle.control_loop import CONTROLLERS, ControlLoop
@@ -27,7 +28,7 @@ class SimResult:
     nu: Vec  # (N, 6)
     eta_d: Vec  # (N, 6)
     thrust: Vec  # (N, 6) N, applied (after saturation)
-    saturated: Vec  # (N, 6) bool
+    saturated: NDArray[np.bool_]  # (N, 6)
     K1: Vec  # (N, 6), NaN for controllers without adaptive gains
     s: Vec  # (N, 6), NaN for controllers without a sliding surface
     vc_ned: Vec  # (N, 3) m/s

@@ -146,3 +146,42 @@ def test_plot_bad_input_is_one_line_exit_2(tmp_path: Path, content: str | None,
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
     assert message in proc.stderr
+
+
+@pytest.mark.parametrize(
+    ("prog", "args", "message"),
+    [
+        ("uuv-sitl", ["--speedup", "-1"], "--speedup must be 0 (lockstep) or a positive factor"),
+        ("uuv-sitl", ["--duration", "0"], "--duration must be a positive number"),
+        ("uuv-sitl", ["--currents", "x"], "argument --currents: invalid choice"),
+        ("uuv-sitl", ["--set", "SITL_LS_TMO=0"], "SITL_LS_TMO: value 0 is out of range"),
+        ("uuv-sitl", ["--can-interface", "nonexistent_iface"], "cannot open CAN bus"),
+        ("uuv-autopilot", ["--trajectory", "loop"], "argument --trajectory: invalid choice"),
+        ("uuv-autopilot", ["--set", "CAN_NODE_AP=200"], "CAN_NODE_AP: value 200 is out of range"),
+        ("uuv-autopilot", ["--params", "/nonexistent.parm"], "cannot read parameter file"),
+        ("uuv-stack", ["--speedup", "fast"], "argument --speedup: invalid float value"),
+        ("uuv-stack", ["--log-dir", "/proc/forbidden"], "cannot create --log-dir"),
+    ],
+)
+def test_process_bad_input_is_one_line(prog: str, args: list[str], message: str) -> None:
+    proc = run_cli(prog, *args, timeout=30)
+    assert proc.returncode in (1, 2)
+    assert proc.returncode == (1 if "cannot open CAN bus" in message else 2)
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert message in proc.stderr
+
+
+def test_stack_runs_both_processes_and_prefixes_output(tmp_path: Path) -> None:
+    # lockstep, 3 s: both processes start, the SITL finishes its duration, the stack stops the
+    # autopilot and exits 0; logs of both sides land in --log-dir and join on t (300 rows).
+    proc = run_cli("uuv-stack", "--speedup", "0", "--duration", "3", "--arm-on-start",
+                   "--trajectory", "paper-helix", "--currents", "off",
+                   "--log-dir", str(tmp_path), timeout=60)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "[sitl] uuv-sitl: simulated 3.00 s" in proc.stdout
+    assert "[autopilot] uuv-autopilot: stopped after 300 navigation samples" in proc.stdout
+    plot = run_cli("uuv-plot", str(tmp_path / "sitl.csv"), str(tmp_path / "autopilot.csv"),
+                   "--metrics", "--no-figures")
+    assert plot.returncode == 0, plot.stderr
+    assert "(300 rows)" in plot.stdout and "reaching time" in plot.stdout
+    assert (tmp_path / "can.log").stat().st_size > 100_000  # ~19 frames per step

@@ -315,3 +315,31 @@ def test_socketcan_vcan0_when_available(procs: list[Proc], tmp_path: Path) -> No
     _, _, rep = run_lockstep(procs, tmp_path, 2.0, "--currents", "off",
                              common=("--can-interface", "socketcan", "--can-channel", "vcan0"))
     assert rep["steps"] == 200 and rep["misses"] == 0
+
+
+def children(pid: int) -> list[int]:
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def test_stack_exits_non_zero_when_a_process_dies(procs: list[Proc]) -> None:
+    stack = Proc("uuv-stack", "--arm-on-start")
+    procs.append(stack)
+    stack.wait_for("navigation healthy")
+    kids = children(stack.p.pid)
+    assert len(kids) == 2
+    ap_pid = next(k for k in kids if "uuv-autopilot" in Path(f"/proc/{k}/cmdline").read_text())
+    import os
+
+    os.kill(ap_pid, signal.SIGKILL)
+    assert stack.wait(20) != 0
+    assert "uuv-autopilot exited unexpectedly" in stack.output
+    for k in kids:
+        assert not Path(f"/proc/{k}").exists() or "zombie" in Path(f"/proc/{k}/status").read_text()

@@ -112,6 +112,7 @@ class Reassembler:
         self.stats = RxStats()
         self._partial: dict[int, _Partial] = {}
         self._last_done: dict[int, tuple[int, float]] = {}
+        self._last_frame: dict[int, bytes] = {}  # last frame of the last multi-frame transfer
 
     def feed(self, can_id: int, data: bytes, extended: bool, fd: bool, now: float
              ) -> Transfer | None:
@@ -157,7 +158,10 @@ class Reassembler:
             self._partial[can_id] = _Partial(tid, TOGGLE, bytearray(body), now, bytes(data))
             return None
         if part is None or part.tid != tid:
-            self.stats.count("missing_start")
+            if self._last_frame.get(can_id) == data:
+                self.stats.count("duplicate_frame")  # the end of a transfer already complete
+            else:
+                self.stats.count("missing_start")
             return None
         if now - part.started > self.transfer_timeout:
             del self._partial[can_id]
@@ -176,6 +180,7 @@ class Reassembler:
         if not tail & EOT:
             return None
         del self._partial[can_id]
+        self._last_frame[can_id] = part.last_frame
         buf = part.data
         if len(buf) < 2:
             self.stats.count("bad_length")
