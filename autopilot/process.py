@@ -160,7 +160,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     node = CanNode(bus, {int(params["CAN_NODE_AP"])}, fd=args.can_fd, listeners=listeners)
     vehicle = Vehicle(params, args.controller, args.trajectory)
     if args.arm_on_start:
-        vehicle.arm()
+        vehicle.arm_on_first_sample = True
     log = CsvLogWriter(args.log) if args.log else None
     proc = AutopilotProcess(params, node, vehicle, log,
                             say=lambda m: print(f"{PROG}: {m}", flush=True))

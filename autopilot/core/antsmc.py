@@ -87,6 +87,15 @@ class Antsmc:
         self.s: Vec = np.zeros(6)  # s of the last update
         self._rate: Vec | None = None  # K1_dot found at the last update
 
+    def set_model(self, model: VehicleModel, gains: AntsmcGains) -> None:
+        """New model and gains (parameters changed); K1 keeps its value."""
+        self.model = model
+        self.gains = gains
+        if self._scalar is not None:
+            from autopilot.core import scalar
+
+            self._scalar = scalar.ScalarModel(model)
+
     def update(self, eta: Vec, nu: Vec, ref: Reference, dt: float, saturated: bool = False) -> Vec:
         """tau for this sample; ``dt`` is the time since the previous update.
 

@@ -35,6 +35,11 @@ class ComputedTorquePid:
         self.K1_k: Vec = np.full(6, np.nan)  # no adaptive gain: logged as NaN
         self.s: Vec = np.full(6, np.nan)  # no sliding variable: logged as NaN
 
+    def set_model(self, model: VehicleModel, gains: PidGains) -> None:
+        """New model and gains (parameters changed); the integral keeps its value."""
+        self.model = model
+        self.gains = gains
+
     def update(self, eta: Vec, nu: Vec, ref: Reference, dt: float, saturated: bool = False) -> Vec:
         """tau for this sample; ``dt`` is the time since the previous update and ``saturated``
         says whether the previous command was clipped (then its error is not integrated)."""

@@ -11,6 +11,7 @@ from autopilot.core.antsmc import AntsmcGains
 from autopilot.core.currents import CurrentModel, CurrentParams
 from autopilot.core.model import VehicleModel
 from autopilot.core.pid import PidGains
+from autopilot.core.reference_model import ReferenceModelGains
 from autopilot.vehicle.param_registry import ParamSet
 
 
@@ -63,4 +64,20 @@ def current_params(p: ParamSet) -> CurrentParams:
     return CurrentParams(
         model=CurrentModel(int(p["CUR_MODEL"])), mu=p["CUR_MU"], kappa=p["CUR_KAPPA"],
         sigma=p["CUR_SIGMA"], alpha_c=p["CUR_ALPHA"], beta_c=p["CUR_BETA"],
+    )
+
+
+def reference_model_gains(p: ParamSet) -> ReferenceModelGains:
+    lin, ang = [0, 1, 2], [3, 4, 5]
+
+    def per_axis(a: float, b: float) -> np.ndarray:
+        out = np.empty(6)
+        out[lin], out[ang] = a, b
+        return out
+
+    return ReferenceModelGains(
+        omega=per_axis(p["REF_W_LIN"], p["REF_W_ANG"]),
+        zeta=per_axis(p["REF_ZETA"], p["REF_ZETA"]),
+        v_max=per_axis(p["REF_VMAX"], p["REF_WMAX"]),
+        a_max=per_axis(p["REF_AMAX"], p["REF_DWMAX"]),
     )

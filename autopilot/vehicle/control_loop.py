@@ -66,6 +66,11 @@ class ControlLoop:
     def started(self) -> bool:
         return self._ref is not None
 
+    def mix(self, tau: Vec) -> tuple[Vec, NDArray[np.bool_]]:
+        """The mixer alone (MANUAL: pilot forces straight to the thrusters)."""
+        mixed = mix(self.geom, tau)
+        return mixed.thrust, mixed.saturated
+
     def start(self, t0: float, eta0: Vec) -> None:
         """Begin tracking at time t0 from pose eta0 (fresh controller state)."""
         self.ctrl = make_controller(self.controller_name, self.model, self._params, self.fast)
@@ -74,17 +79,39 @@ class ControlLoop:
         self._t_last = None
         self._saturated = False
 
+    def set_params(self, params: ParamSet) -> None:
+        """New parameters take effect at the next step; controller states (K1, integral) stay."""
+        self._params = params
+        self.model = config.vehicle_model(params)
+        self.geom = config.thruster_geometry(params)
+        if self._mixer is not None:
+            self._mixer = ScalarMixer(self.geom)
+        if isinstance(self.ctrl, Antsmc):
+            self.ctrl.set_model(self.model, config.antsmc_gains(params))
+        else:
+            self.ctrl.set_model(self.model, config.pid_gains(params))
+
     def step(self, t: float, eta: Vec, nu: Vec) -> ControlOutput:
+        """One step on the trajectory given at construction (time since ``start``)."""
         if self._ref is None:
             self.start(t, eta)
         assert self._ref is not None
+        return self.step_ref(t, eta, nu, self._ref(t - self.t0))
+
+    def step_ref(self, t: float, eta: Vec, nu: Vec, ref: Reference,
+                 tau_override: dict[int, float] | None = None) -> ControlOutput:
+        """One step toward ``ref``; ``tau_override`` replaces body-frame tau components (pilot
+        inputs in STABILIZE / ALT_HOLD) before the mixer."""
         dt = 0.0 if self._t_last is None else t - self._t_last
         self._t_last = t
-        ref = self._ref(t - self.t0)
         tau = self.ctrl.update(eta, nu, ref, dt, self._saturated)
         finite = bool(np.isfinite(tau).all())
         if not finite:
             tau = np.zeros(6)
+        if tau_override:
+            tau = tau.copy()
+            for axis, value in tau_override.items():
+                tau[axis] = value
         if self._mixer is not None:
             T, sat = self._mixer.mix(tau.tolist())
             thrust, saturated = np.array(T), np.array(sat)

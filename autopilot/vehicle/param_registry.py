@@ -25,7 +25,16 @@ GROUPS = {
     "CAN": "DroneCAN node IDs",
     "FS": "failsafe and health timeouts",
     "SITL": "SITL process clock",
+    "SYSID": "MAVLink identity",
+    "GUID": "GUIDED mode setpoints",
+    "REF": "reference model for setpoint steps (Fossen 2011, section 12.1.1)",
+    "SURF": "SURFACE mode",
+    "MAN": "pilot input (MANUAL_CONTROL) in MANUAL, STABILIZE, ALT_HOLD",
 }
+# Groups the SITL alone uses: not served by the autopilot's MAVLink parameter protocol.
+SITL_GROUPS = frozenset({"SIM", "CUR", "ESC", "SITL"})
+SITL_ONLY = frozenset({"NAV_NOISE_POS", "NAV_NOISE_ATT", "NAV_NOISE_VEL", "NAV_NOISE_RATE",
+                       "MDL_FREESURF", "MDL_HEIGHT"})
 NAME_MAX = 16
 
 
@@ -46,6 +55,10 @@ class ParamDef:
     @property
     def group(self) -> str:
         return self.name.split("_", 1)[0]
+
+    @property
+    def sitl_only(self) -> bool:
+        return self.group in SITL_GROUPS or self.name in SITL_ONLY
 
     def check(self, value: float) -> float:
         """Return value as float if it is allowed, else raise ParamError naming the problem."""
@@ -172,6 +185,26 @@ _DEFS: list[ParamDef] = [
     _p("FS_ESC_TMO", 1.0, 0.01, 60.0, "s", "ESC status missing this long: reported lost"),
     # --- SITL clock
     _p("SITL_LS_TMO", 0.5, 0.001, 60.0, "s", "lockstep: wall-clock wait for a command per step"),
+    # --- MAVLink identity
+    _p("SYSID_THISMAV", 1, 1, 255, "-", "MAVLink system ID of this vehicle"),
+    # --- GUIDED
+    _p("GUID_TIMEOUT", 1.0, 0.05, 60.0, "s", "velocity/trajectory setpoint stream lost after this: "
+       "hold the pose"),
+    # --- reference model: w, zeta per group of axes, velocity and acceleration limits
+    _p("REF_W_LIN", 0.6, 0.01, 10.0, "rad/s", "natural frequency, x, y, z"),
+    _p("REF_W_ANG", 1.0, 0.01, 10.0, "rad/s", "natural frequency, roll, pitch, yaw"),
+    _p("REF_ZETA", 1.0, 0.1, 5.0, "-", "relative damping"),
+    _p("REF_VMAX", 0.5, 0.01, 5.0, "m/s", "velocity limit, x, y, z"),
+    _p("REF_AMAX", 0.3, 0.01, 10.0, "m/s^2", "acceleration limit, x, y, z"),
+    _p("REF_WMAX", 0.5, 0.01, 10.0, "rad/s", "angular rate limit"),
+    _p("REF_DWMAX", 0.5, 0.01, 20.0, "rad/s^2", "angular acceleration limit"),
+    # --- SURFACE
+    _p("SURF_SPEED", 0.25, 0.01, 2.0, "m/s", "ascent speed in SURFACE"),
+    _p("SURF_DEPTH", 0.05, 0.0, 10.0, "m", "surfaced when shallower: thrust off"),
+    # --- pilot input
+    _p("MAN_GAIN", 0.5, 0.0, 1.0, "-", "fraction of thrust authority at full stick"),
+    _p("MAN_YAW_RATE", 0.5, 0.0, 5.0, "rad/s", "yaw rate at full stick (heading-holding modes)"),
+    _p("MAN_TIMEOUT", 0.5, 0.05, 10.0, "s", "pilot input older than this is zero"),
 ]
 
 REGISTRY: dict[str, ParamDef] = {d.name: d for d in _DEFS}

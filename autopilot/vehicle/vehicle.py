@@ -1,23 +1,43 @@
-"""The autopilot's vehicle state: arming, the control loop, and health of its inputs.
+"""The autopilot's vehicle state: arming, modes, setpoints, the control loop, input health.
 
 Event-driven (DESIGN.md section 3): ``on_nav`` runs one control step per navigation sample and
-returns the thrusts to command; disarmed means zero thrust. Health (navigation stale, ESC status
-lost) is judged on the wall clock by ``check_health``; what to do about it belongs to the
-failsafe layer, here it is reported as events.
+returns the thrusts to command; disarmed means zero thrust. The ANTSMC is the controller in
+every closed-loop mode; what differs per mode is the reference it tracks:
+
+* MANUAL: pilot forces and moments (MANUAL_CONTROL) straight to the mixer, no stabilisation.
+* STABILIZE: attitude held (level, heading held, pilot yaw rate); pilot surge, sway, heave.
+* ALT_HOLD: depth and attitude held; pilot surge and sway.
+* POSHOLD: the 6-DOF pose at mode entry, reached through the reference model.
+* GUIDED: external setpoints (``guided_*``), through the reference model unless a stream brings
+  consistent velocity (and acceleration); a stream that stops for GUID_TIMEOUT -> hold. With
+  the test aid ``--trajectory`` and no setpoint yet, GUIDED flies that trajectory.
+* SURFACE: ascent at SURF_SPEED holding x, y and attitude; thrust off once shallower than
+  SURF_DEPTH (the vehicle is positively buoyant and floats).
+* AUTO: missions (not implemented yet: refused).
+
+Health (navigation stale, ESC status lost) is judged on the wall clock by ``check_health``
+and reported as events; mode changes and arming that need it are refused with the reason.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from autopilot.core.model import Vec
+from autopilot.core.allocation import thrust_authority
+from autopilot.core.model import J, Vec
+from autopilot.core.reference import Reference, ReferenceFn, trajectory
+from autopilot.core.reference_model import ReferenceModel
+from autopilot.vehicle import config
 from autopilot.vehicle.control_loop import ControlLoop, ControlOutput
+from autopilot.vehicle.modes import CLOSED_LOOP, IMPLEMENTED, RTL, Mode
 from autopilot.vehicle.nav_input import NavSample
 from autopilot.vehicle.param_registry import ParamSet
 
 N_THRUSTERS = 6
+ARM_FORCE_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: skip the checks
 
 
 @dataclass
@@ -28,35 +48,153 @@ class Health:
     last_esc_wall: dict[int, float] = field(default_factory=dict)
 
 
+@dataclass
+class Setpoint:
+    """A GUIDED setpoint in NED; NaN components are not set."""
+
+    pos: Vec  # (6,) x, y, z, roll, pitch, yaw
+    vel: Vec  # (6,)
+    acc: Vec  # (6,)
+    t: float  # vehicle time the setpoint refers to (s)
+    stream: bool  # velocity or trajectory: times out
+
+    @property
+    def direct(self) -> bool:
+        """Position and velocity both given for x, y, z: a consistent trajectory, tracked as is."""
+        return bool(np.isfinite(self.pos[:3]).all() and np.isfinite(self.vel[:3]).all())
+
+
+@dataclass
+class PilotInput:
+    x: float = 0.0  # -1 ... 1 forward
+    y: float = 0.0  # -1 ... 1 right
+    z: float = 0.0  # -1 ... 1 down
+    r: float = 0.0  # -1 ... 1 yaw right
+    wall: float = -math.inf
+
+
 class Vehicle:
     def __init__(self, params: ParamSet, controller: str = "antsmc",
-                 trajectory_name: str = "paper-helix") -> None:
+                 trajectory_name: str = "hold") -> None:
         self.params = params
-        self.loop = ControlLoop(params, controller, trajectory_name)
+        self.loop = ControlLoop(params, controller, "hold")
+        self.trajectory_name = trajectory_name
+        self.mode = Mode.MANUAL
         self.armed = False
-        self.arm_on_next_sample = False
+        self.arm_on_first_sample = False
         self.health = Health()
-        self.nav_timeout = params["FS_NAV_TMO"]
-        self.esc_timeout = params["FS_ESC_TMO"]
+        self.refmodel = ReferenceModel(config.reference_model_gains(params))
+        self._t_prev = 0.0
         self.last_sample: NavSample | None = None
         self.last_output: ControlOutput | None = None
+        self.last_ref: Reference | None = None
         self.last_thrust: Vec = np.zeros(N_THRUSTERS)
+        self._target: Vec = np.zeros(6)  # hold / reference-model target
         self.samples = 0
         self.rejected: dict[str, int] = {}
         self.events: list[str] = []
+        self.pilot = PilotInput()
+        self.setpoint: Setpoint | None = None
+        self.home_ned = np.zeros(3)
+        self._traj: ReferenceFn | None = None
+        self._traj_t0 = 0.0
+        self._need_reset = True
+        self._surfaced = False
+        self._apply_params(params)
 
-    def arm(self) -> None:
-        """Arm; tracking starts (t0, eta0) at the next navigation sample."""
-        if not self.armed:
-            self.armed = True
-            self.arm_on_next_sample = True
-            self.events.append("armed")
+    # -- parameters -------------------------------------------------------------------------
+    def _apply_params(self, p: ParamSet) -> None:
+        self.nav_timeout = p["FS_NAV_TMO"]
+        self.esc_timeout = p["FS_ESC_TMO"]
+        self.guided_timeout = p["GUID_TIMEOUT"]
+        self.surf_speed = p["SURF_SPEED"]
+        self.surf_depth = p["SURF_DEPTH"]
+        self.man_gain = p["MAN_GAIN"]
+        self.man_yaw_rate = p["MAN_YAW_RATE"]
+        self.man_timeout = p["MAN_TIMEOUT"]
+        self.authority = thrust_authority(config.thruster_geometry(p))
 
-    def disarm(self) -> None:
+    def set_params(self, params: ParamSet) -> None:
+        """Parameters changed (PARAM_SET): effective at the next control step."""
+        self.params = params
+        self.loop.set_params(params)
+        self.refmodel.gains = config.reference_model_gains(params)
+        self._apply_params(params)
+
+    # -- arming and modes -------------------------------------------------------------------
+    def arm_refusal(self) -> str | None:
+        if not self.health.nav_ok:
+            return "navigation not healthy"
+        if not self.health.escs_ok:
+            return "not all ESCs reporting"
+        if self.mode == Mode.AUTO:
+            return "no mission loaded"
+        return None
+
+    def arm(self, force: bool = False) -> str | None:
+        """Arm; returns the reason when refused."""
+        if self.armed:
+            return None
+        why = None if force else self.arm_refusal()
+        if why is not None:
+            return why
+        self.armed = True
+        self._need_reset = True
+        self.events.append("armed" + (" (forced)" if force else ""))
+        return None
+
+    def disarm(self, reason: str = "") -> None:
         if self.armed:
             self.armed = False
-            self.events.append("disarmed")
+            self.events.append("disarmed" + (f": {reason}" if reason else ""))
 
+    def set_mode(self, mode: Mode | str) -> str | None:
+        """Change mode; returns the reason when refused."""
+        if mode == RTL:
+            return self.return_to_launch()
+        assert isinstance(mode, Mode)
+        if mode not in IMPLEMENTED:
+            return f"{mode.name} is not implemented"
+        if mode == Mode.AUTO:
+            return "no mission loaded"
+        if mode in CLOSED_LOOP and not self.health.nav_ok:
+            return f"{mode.name} needs a healthy navigation source"
+        if mode != self.mode:
+            self.events.append(f"mode {mode.name}")
+        self.mode = mode
+        self._need_reset = True
+        self._surfaced = False
+        if mode == Mode.GUIDED:
+            self.setpoint = None
+        return None
+
+    def return_to_launch(self) -> str | None:
+        """GUIDED to home (x, y of home at the current depth), then hold there."""
+        why = self.set_mode(Mode.GUIDED)
+        if why is not None:
+            return why
+        self._traj = None
+        depth = self.last_sample.eta[2] if self.last_sample is not None else 0.0
+        yaw = self.last_sample.eta[5] if self.last_sample is not None else 0.0
+        pos = np.array([self.home_ned[0], self.home_ned[1], depth, 0.0, 0.0, yaw])
+        self.guided_position(pos, stream=False)
+        return None
+
+    # -- setpoints and pilot input ----------------------------------------------------------
+    def guided_position(self, pos: Vec, vel: Vec | None = None, acc: Vec | None = None,
+                        t: float | None = None, stream: bool = False) -> None:
+        nan6 = np.full(6, np.nan)
+        now = self.last_sample.t if self.last_sample is not None else 0.0
+        self.setpoint = Setpoint(np.asarray(pos, dtype=float),
+                                 nan6 if vel is None else np.asarray(vel, dtype=float),
+                                 nan6 if acc is None else np.asarray(acc, dtype=float),
+                                 now if t is None else t, stream)
+        self._traj = None
+
+    def pilot_input(self, x: float, y: float, z: float, r: float, wall: float) -> None:
+        self.pilot = PilotInput(x, y, z, r, wall)
+
+    # -- the control step -------------------------------------------------------------------
     def on_nav(self, sample: NavSample, wall: float) -> Vec | None:
         """Thrusts (N) answering this sample, or None when the sample is refused."""
         last = self.last_sample
@@ -68,21 +206,119 @@ class Vehicle:
             return self.last_thrust  # the same sample again (lockstep start): same answer
         self.last_sample = sample
         self.samples += 1
+        if self.arm_on_first_sample:
+            self.arm_on_first_sample = False
+            self.mode = Mode.GUIDED  # test aid: no checks (the sample proves navigation)
+            self.events.append("mode GUIDED (--arm-on-start)")
+            self.arm(force=True)
+            if self.trajectory_name != "hold":
+                self._traj = trajectory(self.trajectory_name, sample.eta)
+                self._traj_t0 = sample.t
         if not self.armed:
-            self.last_output = None
+            self.last_output, self.last_ref = None, None
             self.last_thrust = np.zeros(N_THRUSTERS)
+            self._need_reset = True
             return self.last_thrust
-        if self.arm_on_next_sample:
-            self.loop.start(sample.t, sample.eta)
-            self.arm_on_next_sample = False
-        out = self.loop.step(sample.t, sample.eta, sample.nu)
-        if not out.finite:
+        out = self._control(sample, wall)
+        if out is not None and not out.finite:
             self.events.append(f"controller output non-finite at t = {sample.t:.3f} s: "
                                "thrust zero")
-        self.last_output = out
-        self.last_thrust = out.thrust
-        return out.thrust
+        return self.last_thrust
 
+    def _pilot(self, wall: float) -> PilotInput:
+        return self.pilot if wall - self.pilot.wall <= self.man_timeout else PilotInput()
+
+    def _control(self, s: NavSample, wall: float) -> ControlOutput | None:
+        eta, nu = s.eta, s.nu
+        eta_dot = J(eta) @ nu
+        if self._need_reset:
+            self.refmodel.reset(eta, eta_dot)
+            self._target = eta.copy()
+            self._target[3:5] = 0.0  # level
+            if self.mode == Mode.SURFACE:
+                self._target[2] = min(eta[2], 0.0)
+            self._need_reset = False
+            self._t_prev = s.t
+            self.loop.start(s.t, eta)
+        dt = s.t - self._t_prev
+        self._t_prev = s.t
+        pilot = self._pilot(wall)
+        gain = self.man_gain * self.authority
+        if self.mode == Mode.MANUAL:
+            tau = np.array([pilot.x * gain[0], pilot.y * gain[1], pilot.z * gain[2], 0.0, 0.0,
+                            pilot.r * gain[5]])
+            thrust, _ = self.loop.mix(tau)
+            self.last_output, self.last_ref = None, None
+            self.last_thrust = thrust
+            return None
+        override: dict[int, float] = {}
+        if self.mode in (Mode.STABILIZE, Mode.ALT_HOLD):
+            self._target[5] += dt * pilot.r * self.man_yaw_rate
+            ref = self.refmodel.step(self._target, dt)
+            free = (0, 1, 2) if self.mode == Mode.STABILIZE else (0, 1)
+            x, v = ref.eta.copy(), ref.eta_dot.copy()
+            for i in free:  # translation left to the pilot: no error on these axes
+                x[i], v[i] = eta[i], eta_dot[i]
+                self.refmodel.x[i], self.refmodel.v[i], self.refmodel.a[i] = eta[i], 0.0, 0.0
+                override[i] = (pilot.x, pilot.y, pilot.z)[i] * gain[i]
+            ref = Reference(x, v, np.where(np.isin(np.arange(6), free), 0.0, ref.eta_ddot))
+        elif self.mode == Mode.SURFACE:
+            self._target[2] = 0.0
+            ref = self.refmodel.step(self._target, dt)
+            if eta[2] <= self.surf_depth and not self._surfaced:
+                self._surfaced = True
+                self.events.append("surfaced: thrust off")
+            if self._surfaced:
+                self.last_output, self.last_ref = None, ref
+                self.last_thrust = np.zeros(N_THRUSTERS)
+                return None
+        elif self.mode == Mode.GUIDED:
+            ref = self._guided_reference(s, dt)
+        else:  # POSHOLD (AUTO is refused until missions exist)
+            ref = self.refmodel.step(self._target, dt)
+        out = self.loop.step_ref(s.t, eta, nu, ref, override or None)
+        self.last_output, self.last_ref = out, ref
+        self.last_thrust = out.thrust
+        return out
+
+    def _guided_reference(self, s: NavSample, dt: float) -> Reference:
+        if self._traj is not None:
+            return self._traj(s.t - self._traj_t0)
+        sp = self.setpoint
+        if sp is not None and sp.stream and s.t - sp.t > self.guided_timeout:
+            self.events.append(f"GUIDED: setpoint stream lost for {self.guided_timeout:g} s: "
+                               "holding the pose")
+            self._target = self.refmodel.x.copy()
+            self.setpoint = sp = None
+        if sp is None:
+            return self.refmodel.step(self._target, dt)
+        if sp.direct:
+            tau = s.t - sp.t
+            acc = np.nan_to_num(sp.acc)
+            vel = np.where(np.isfinite(sp.vel), sp.vel, 0.0)
+            pos = np.where(np.isfinite(sp.pos), sp.pos, self.refmodel.x)
+            x = pos + vel * tau + 0.5 * acc * tau * tau
+            v = vel + acc * tau
+            # attitude axes not given: keep the reference model's values (level, held yaw)
+            rm = self.refmodel.step(np.where(np.isfinite(sp.pos), sp.pos, self._target), dt)
+            given = np.isfinite(sp.pos) & np.isfinite(sp.vel)
+            ref = Reference(np.where(given, x, rm.eta), np.where(given, v, rm.eta_dot),
+                            np.where(given, acc, rm.eta_ddot))
+            self.refmodel.x = ref.eta.copy()
+            self.refmodel.v, self.refmodel.a = ref.eta_dot.copy(), ref.eta_ddot.copy()
+            return ref
+        target = np.where(np.isfinite(sp.pos), sp.pos, self._target)
+        if np.isfinite(sp.pos).any():
+            self._target = target
+        v_target = np.where(np.isfinite(sp.vel), sp.vel, np.nan)
+        if np.isfinite(v_target).any():
+            ref = self.refmodel.step(target, dt, v_target)
+            moving = np.isfinite(v_target)
+            self._target = np.where(moving, ref.eta, self._target)
+            return ref
+        return self.refmodel.step(target, dt)
+
+    # -- health -----------------------------------------------------------------------------
     def on_esc_status(self, esc_index: int, wall: float) -> None:
         self.health.last_esc_wall[esc_index] = wall
 
