@@ -8,9 +8,11 @@ which is how a lockstep SITL recognises the answer (a plain incrementing ID to a
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import can
 import numpy as np
@@ -35,6 +37,9 @@ from autopilot.links.dronecan.messages import (
     NodeStatus,
     RawCommand,
 )
+from autopilot.links.mavlink.endpoints import DEFAULT_URLS, EndpointError, Endpoints, TlogWriter
+from autopilot.links.mavlink.params import ParamService, default_user_file
+from autopilot.links.mavlink.server import MavlinkServer
 from autopilot.links.parm_file import ParamFileError
 from autopilot.vehicle.control_loop import CONTROLLERS
 from autopilot.vehicle.nav_input import BadNavigation, nav_sample
@@ -43,15 +48,19 @@ from autopilot.vehicle.vehicle import Vehicle
 
 PROG = "uuv-autopilot"
 HEALTH_PERIOD = 0.1  # s wall
-POLL = 0.05  # s wall: the longest the loop blocks when the bus is silent
+POLL = 0.005  # s wall: the longest the loop blocks when the bus is silent (MAVLink latency)
+SERVICE_PERIOD = 0.002  # s wall: MAVLink receive and telemetry at most this often
 
 
 class AutopilotProcess:
     def __init__(self, params: ParamSet, node: CanNode, vehicle: Vehicle,
-                 log: CsvLogWriter | None = None, say: Callable[[str], None] = print) -> None:
+                 log: CsvLogWriter | None = None, say: Callable[[str], None] = print,
+                 mavlink: MavlinkServer | None = None) -> None:
         self.params = params
         self.node = node
         self.vehicle = vehicle
+        self.mavlink = mavlink
+        self.escs: dict[int, EscStatus] = {}
         self.log = log
         self.say = say
         self.origin = Origin.from_degrees(params["NAV_ORIGIN_LAT"], params["NAV_ORIGIN_LON"],
@@ -61,6 +70,7 @@ class AutopilotProcess:
         self.esc_id = int(params["CAN_NODE_ESC"])
         self.full_scale = params["THR_MAX"]
         self.stop_requested = False
+        self.reboot = False
         self.commands_sent = 0
         self._boot = time.monotonic()
         self._bad_reported = 0
@@ -85,6 +95,7 @@ class AutopilotProcess:
                 self._log_row(sample.t, sample.eta, sample.nu, cmd)
         elif isinstance(m, EscStatus) and r.source == self.esc_id:
             self.vehicle.on_esc_status(m.esc_index, r.timestamp)
+            self.escs[m.esc_index] = m
 
     def _log_row(self, t: float, eta: np.ndarray, nu: np.ndarray, cmd: tuple[int, ...]) -> None:
         assert self.log is not None
@@ -99,10 +110,20 @@ class AutopilotProcess:
     def run(self) -> None:
         next_status = time.monotonic()
         next_health = next_status
+        next_service = next_status
         while not self.stop_requested:
             for r in self.node.poll(POLL):
                 self.handle(r)
             wall = time.monotonic()
+            if self.mavlink is not None and wall >= next_service:
+                next_service = wall + SERVICE_PERIOD
+                for msg, sender in self.mavlink.ep.receive():
+                    self.mavlink.handle(msg, sender)
+                self.mavlink.service(wall)
+                if self.mavlink.reboot_requested:
+                    self.say("reboot requested over MAVLink")
+                    self.reboot = True
+                    return
             if wall >= next_status:
                 health = 0 if self.vehicle.health.nav_ok else 1
                 self.node.publish(NodeStatus(uptime_sec=int(wall - self._boot), health=health),
@@ -116,6 +137,10 @@ class AutopilotProcess:
     def _report(self, wall: float) -> None:
         for event in self.vehicle.take_events():
             self.say(event)
+            if self.mavlink is not None:
+                severity = 4 if any(w in event for w in ("lost", "stale", "non-finite",
+                                                         "rejected")) else 6
+                self.mavlink.statustext(event, severity)
         st = self.node.stats
         if st.error_total > self._bad_reported:
             self.say(f"CAN: {st.error_total - self._bad_reported} bad frames ignored "
@@ -138,6 +163,16 @@ def build_parser() -> ArgumentParser:
                     help="test aid: arm at the first navigation sample (no ground station)")
     ap.add_argument("--log", metavar="CSV", help="controller-side run log (CSV schema of uuv-sim)")
     ap.add_argument("--can-log", metavar="FILE", help="record every CAN frame (python-can format)")
+    ap.add_argument("--mavlink", action="append", metavar="URL",
+                    help="MAVLink endpoint, pymavlink style (udpout:, udpin:, tcpin:, tcp:, "
+                    "serial DEVICE,BAUD); repeatable. Default: udpout:127.0.0.1:14550 and "
+                    "udpout:127.0.0.1:14540")
+    ap.add_argument("--no-mavlink", action="store_true", help="no MAVLink endpoints at all")
+    ap.add_argument("--tlog", metavar="FILE", help="record all MAVLink traffic (.tlog)")
+    ap.add_argument("--param-file", metavar="FILE",
+                    help="user parameter file: loaded over --params, written by PARAM_SET and "
+                    "PREFLIGHT_STORAGE (default ~/.local/state/uuv-autopilot/params.parm; "
+                    "'none' for no persistence)")
     return ap
 
 
@@ -157,13 +192,33 @@ def main(argv: Sequence[str] | None = None) -> int:
         bus = open_bus(args.can_interface, args.can_channel, args.can_fd)
     except CanBusError as exc:
         fail(PROG, str(exc), code=1)
-    node = CanNode(bus, {int(params["CAN_NODE_AP"])}, fd=args.can_fd, listeners=listeners)
+    user_file = None if args.param_file == "none" else Path(args.param_file) \
+        if args.param_file else default_user_file()
     vehicle = Vehicle(params, args.controller, args.trajectory)
+    service = ParamService(params, user_file, vehicle.set_params)
+    if service.load_error:
+        print(f"{PROG}: warning: {service.load_error}; using the defaults and --params files",
+              flush=True)
+    params = service.params
+    vehicle.set_params(params)
+    server = None
+    if not args.no_mavlink:
+        try:
+            tlog = TlogWriter(args.tlog) if args.tlog else None
+            endpoints = Endpoints(args.mavlink or list(DEFAULT_URLS),
+                                  int(params["SYSID_THISMAV"]), tlog=tlog)
+        except (EndpointError, OSError) as exc:
+            fail(PROG, str(exc))
+        origin = Origin.from_degrees(params["NAV_ORIGIN_LAT"], params["NAV_ORIGIN_LON"],
+                                     params["NAV_ORIGIN_ALT"])
+        server = MavlinkServer(endpoints, vehicle, service, origin, lambda: proc.escs,
+                               say=lambda m: print(f"{PROG}: {m}", flush=True))
+    node = CanNode(bus, {int(params["CAN_NODE_AP"])}, fd=args.can_fd, listeners=listeners)
     if args.arm_on_start:
         vehicle.arm_on_first_sample = True
     log = CsvLogWriter(args.log) if args.log else None
     proc = AutopilotProcess(params, node, vehicle, log,
-                            say=lambda m: print(f"{PROG}: {m}", flush=True))
+                            say=lambda m: print(f"{PROG}: {m}", flush=True), mavlink=server)
 
     def stop() -> None:
         proc.stop_requested = True
@@ -177,8 +232,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         if log is not None:
             log.close()
         node.close()
+        if server is not None:
+            server.ep.close()
     print(f"{PROG}: stopped after {vehicle.samples} navigation samples, "
           f"{proc.commands_sent} commands", flush=True)
+    if proc.reboot:
+        argv_again = [a for a in sys.argv[1:] if a != "--arm-on-start"]
+        os.execv(sys.executable, [sys.executable, "-m", "autopilot.process", *argv_again])
     return 0
 
 

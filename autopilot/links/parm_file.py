@@ -74,11 +74,12 @@ def format_parm(params: ParamSet, names: Iterable[str] | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def save_parm(path: str | os.PathLike[str], params: ParamSet, header: str = "") -> None:
-    """Write all parameters atomically (write to a temporary file, fsync, rename)."""
+def save_parm(path: str | os.PathLike[str], params: ParamSet, header: str = "",
+              names: Iterable[str] | None = None) -> None:
+    """Write parameters (all, or ``names``) atomically (temporary file, fsync, rename)."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    body = "".join(f"# {h}\n" for h in header.splitlines()) + format_parm(params)
+    body = "".join(f"# {h}\n" for h in header.splitlines()) + format_parm(params, names)
     with open(tmp, "w", encoding="utf-8") as fh:
         fh.write(body)
         fh.flush()
