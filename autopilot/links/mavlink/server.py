@@ -91,6 +91,7 @@ class MavlinkServer:
         self.gcs_heartbeat_wall: float | None = None
         self.handled = 0
         self._build_errors: set[str] = set()
+        self._text_id = 0
         self._handlers: dict[str, Callable[[Any, Sender], None]] = {
             "HEARTBEAT": self._on_heartbeat,
             "PARAM_REQUEST_LIST": self._on_param_request_list,
@@ -136,11 +137,19 @@ class MavlinkServer:
 
     def statustext(self, text: str, severity: int = m.MAV_SEVERITY_INFO,
                    to: Sender | None = None) -> None:
-        msg = m.MAVLink_statustext_message(severity, text[:50].encode("ascii", "replace"))
-        if to is None:
-            self.ep.broadcast(msg)
-        else:
-            self.ep.reply(to, msg)
+        """STATUSTEXT; longer than 50 characters: MAVLink 2 chunks (same id, chunk_seq)."""
+        raw = text.encode("ascii", "replace")[:200]
+        chunks = [raw[i:i + 50] for i in range(0, len(raw), 50)] or [b""]
+        text_id = 0
+        if len(chunks) > 1:
+            self._text_id = self._text_id % 65535 + 1
+            text_id = self._text_id
+        for seq, chunk in enumerate(chunks):
+            msg = m.MAVLink_statustext_message(severity, chunk, text_id, seq)
+            if to is None:
+                self.ep.broadcast(msg)
+            else:
+                self.ep.reply(to, msg)
 
     def _on_heartbeat(self, msg: Any, sender: Sender) -> None:
         if msg.type == m.MAV_TYPE_GCS:
@@ -316,9 +325,8 @@ class MavlinkServer:
 
     def _on_timesync(self, msg: Any, sender: Sender) -> None:
         if msg.tc1 == 0:
-            self.ep.reply(sender, m.MAVLink_timesync_message(
-                int(self.vehicle_time() * 1e9), msg.ts1, msg.get_srcSystem(),
-                msg.get_srcComponent()))
+            self.ep.reply(sender, m.MAVLink_timesync_message(int(self.vehicle_time() * 1e9),
+                                                             msg.ts1))
 
     def _on_mission_request_list(self, msg: Any, sender: Sender) -> None:
         # missions come with their own issue; until then every list is empty, so ground
