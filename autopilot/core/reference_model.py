@@ -55,10 +55,13 @@ class ReferenceModel:
             k2 = (2.0 * g.zeta + 1.0) * g.omega**2
             jerk = g.omega**3 * err - k2 * self.v - k1 * self.a
             if v_target is not None:
+                # velocity tracking: a critically damped second-order approach of the rate
+                # with bandwidth k = 4 w (faster than the position filter, so a stop is short:
+                # distance v0 * 2 / k), acceleration still limited to a_max
                 vel_mode = np.isfinite(v_target)
-                # velocity tracking: first-order approach of the rate, acceleration limited
-                jerk = np.where(vel_mode, g.omega * (g.omega * (np.nan_to_num(v_target) - self.v)
-                                                     - self.a) * 2.0, jerk)
+                k = 4.0 * g.omega
+                jerk = np.where(vel_mode, k * (k * (np.nan_to_num(v_target) - self.v) - 2.0
+                                               * self.a), jerk)
             a = np.clip(self.a + dt * jerk, -g.a_max, g.a_max)
             v = self.v + dt * a
             over = np.abs(v) > g.v_max

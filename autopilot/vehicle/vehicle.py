@@ -288,8 +288,11 @@ class Vehicle:
         if sp is not None and sp.stream and s.t - sp.t > self.guided_timeout:
             self.events.append(f"GUIDED: setpoint stream lost for {self.guided_timeout:g} s: "
                                "holding the pose")
-            self._target = self.refmodel.x.copy()
-            self.setpoint = sp = None
+            # stop (velocity 0 through the reference model) and hold where the stop ends
+            nan3 = np.full(3, np.nan)
+            stop = np.concatenate([np.zeros(3), nan3])
+            self.setpoint = sp = Setpoint(np.concatenate([nan3, self._target[3:]]), stop,
+                                          np.full(6, np.nan), s.t, stream=False)
         if sp is None:
             return self.refmodel.step(self._target, dt)
         if sp.direct:
