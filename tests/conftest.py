@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +16,8 @@ from autopilot.core.antsmc import AntsmcGains
 from autopilot.core.model import VehicleModel
 from autopilot.vehicle import config
 from autopilot.vehicle.param_registry import ParamSet
+from tests.mavclient import Gcs, free_udp_port
+from tests.processes import Proc
 
 DATA = Path(__file__).parent / "data"
 BIN = Path(sys.executable).parent
@@ -51,3 +54,49 @@ def run_cli(name: str, *args: str, cwd: Path | None = None, timeout: float = 120
     """Run an installed console script as a real process."""
     return subprocess.run([str(BIN / name), *args], capture_output=True, text=True,
                           cwd=cwd, timeout=timeout)
+
+
+class Stack:
+    def __init__(self, tmp: Path, procs: list[Proc]) -> None:
+        self.tmp = tmp
+        self.procs = procs
+        self.port = free_udp_port()
+        self.param_file = tmp / "params.parm"
+        self.ap: Proc | None = None
+        self.sitl: Proc | None = None
+
+    def start_autopilot(self, *extra: str) -> Proc:
+        self.ap = Proc("uuv-autopilot", "--mavlink", f"udpin:127.0.0.1:{self.port}",
+                       "--param-file", str(self.param_file), "--log",
+                       str(self.tmp / "ap.csv"), *extra)
+        self.procs.append(self.ap)
+        self.ap.wait_for("uuv-autopilot: node 10")
+        return self.ap
+
+    def start_sitl(self, speedup: float = 4.0, *extra: str) -> Proc:
+        self.sitl = Proc("uuv-sitl", "--speedup", str(speedup), "--currents", "off", *extra)
+        self.procs.append(self.sitl)
+        return self.sitl
+
+
+@pytest.fixture
+def stack(tmp_path: Path) -> Iterator[Callable[..., tuple[Stack, Gcs]]]:
+    procs: list[Proc] = []
+    clients: list[Gcs] = []
+
+    def make(sitl: bool = True, speedup: float = 4.0) -> tuple[Stack, Gcs]:
+        s = Stack(tmp_path, procs)
+        s.start_autopilot()
+        if sitl:
+            s.start_sitl(speedup)
+            s.ap.wait_for("ESC status healthy")  # type: ignore[union-attr]
+        gcs = Gcs(s.port)
+        clients.append(gcs)
+        gcs.connect()
+        return s, gcs
+
+    yield make
+    for c in clients:
+        c.close()
+    for p in procs:
+        p.kill()

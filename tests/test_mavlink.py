@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 import struct
 import time
-from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -20,56 +19,10 @@ from autopilot.vehicle.param_registry import ParamSet
 from sitl.metrics import compute_metrics
 from sitl.simulation import simulate
 from tests.mavclient import Gcs, free_udp_port, mavutil
-from tests.processes import BIN, Proc
+from tests.processes import BIN
 
 ml = mavutil.mavlink
 ArduSubGuided, ArduSubPoshold, ArduSubManual = 4, 16, 19
-
-
-class Stack:
-    def __init__(self, tmp: Path, procs: list[Proc]) -> None:
-        self.tmp = tmp
-        self.procs = procs
-        self.port = free_udp_port()
-        self.param_file = tmp / "params.parm"
-        self.ap: Proc | None = None
-        self.sitl: Proc | None = None
-
-    def start_autopilot(self, *extra: str) -> Proc:
-        self.ap = Proc("uuv-autopilot", "--mavlink", f"udpin:127.0.0.1:{self.port}",
-                       "--param-file", str(self.param_file), "--log",
-                       str(self.tmp / "ap.csv"), *extra)
-        self.procs.append(self.ap)
-        self.ap.wait_for("uuv-autopilot: node 10")
-        return self.ap
-
-    def start_sitl(self, speedup: float = 4.0, *extra: str) -> Proc:
-        self.sitl = Proc("uuv-sitl", "--speedup", str(speedup), "--currents", "off", *extra)
-        self.procs.append(self.sitl)
-        return self.sitl
-
-
-@pytest.fixture
-def stack(tmp_path: Path) -> Iterator[Callable[..., tuple[Stack, Gcs]]]:
-    procs: list[Proc] = []
-    clients: list[Gcs] = []
-
-    def make(sitl: bool = True, speedup: float = 4.0) -> tuple[Stack, Gcs]:
-        s = Stack(tmp_path, procs)
-        s.start_autopilot()
-        if sitl:
-            s.start_sitl(speedup)
-            s.ap.wait_for("ESC status healthy")  # type: ignore[union-attr]
-        gcs = Gcs(s.port)
-        clients.append(gcs)
-        gcs.connect()
-        return s, gcs
-
-    yield make
-    for c in clients:
-        c.close()
-    for p in procs:
-        p.kill()
 
 
 def test_identity_heartbeat_and_version(stack) -> None:

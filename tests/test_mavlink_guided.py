@@ -12,7 +12,7 @@ import numpy as np
 
 from tests.mavclient import Gcs, free_udp_port, mavutil
 from tests.processes import BIN
-from tests.test_mavlink import ArduSubGuided, stack  # noqa: F401  (fixture)
+from tests.test_mavlink import ArduSubGuided
 
 ml = mavutil.mavlink
 POS_ONLY = 0b110111111000  # position valid, velocity/acceleration/yaw/yaw rate ignored

@@ -71,7 +71,8 @@ def fly(url: str) -> int:
     hb = d.recv("HEARTBEAT", 30, lambda m: m.get_srcComponent() == 1)
     print(f"connected: system {hb.get_srcSystem()}, {mavutil.mode_string_v10(hb)}, "
           f"type {hb.type} (submarine), autopilot {hb.autopilot} (generic)")
-    d.recv("SYS_STATUS", 30, lambda m: m.onboard_control_sensors_health & ml.MAV_SYS_STATUS_PREARM_CHECK)
+    d.recv("SYS_STATUS", 30,
+           lambda m: m.onboard_control_sensors_health & ml.MAV_SYS_STATUS_PREARM_CHECK)
     if d.command(ml.MAV_CMD_DO_SET_MODE, 1, GUIDED, 0) != ml.MAV_RESULT_ACCEPTED:
         print("GUIDED refused")
         return 1
