@@ -180,3 +180,51 @@ def test_reboot_comes_back_disarmed_with_parameters(stack) -> None:
     assert not hb.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED
     gcs.mav.param_request_read_send(1, 1, b"MAN_GAIN", -1)
     assert gcs.recv("PARAM_VALUE", cond=lambda m: m.param_id == "MAN_GAIN").param_value == 0.25
+
+
+def test_alt_hold_keeps_depth_while_the_pilot_drives(stack) -> None:
+    # ALT_HOLD at 0.5 m: forward stick (x = 600) drives surge open loop while the ANTSMC holds
+    # depth and attitude: the vehicle moves forward (> 0.3 m) with depth within 2 cm, level.
+    s, gcs = stack(speedup=2.0)
+    guided_armed(gcs)
+    start = gcs.recv("LOCAL_POSITION_NED")
+    gcs.mav.set_position_target_local_ned_send(0, 1, 1, ml.MAV_FRAME_LOCAL_NED, POS_ONLY,
+                                               start.x, start.y, 0.5, 0, 0, 0, 0, 0, 0, 0, 0)
+    at = settle_at(gcs, np.array([start.x, start.y, 0.5]), tol=0.01, timeout=40)
+    assert gcs.command(ml.MAV_CMD_DO_SET_MODE, 1, 2, 0).result == 0  # ALT_HOLD
+    worst, moved = 0.0, 0.0
+    end = time.monotonic() + 4.0
+    while time.monotonic() < end:
+        gcs.mav.manual_control_send(1, 600, 0, 500, 0, 0)
+        m = gcs.c.recv_match(type="LOCAL_POSITION_NED", blocking=True, timeout=0.05)
+        if m is not None:
+            worst = max(worst, abs(m.z - 0.5))
+            moved = max(moved, m.x - at.x)
+    att = gcs.recv("ATTITUDE")
+    assert moved > 0.3 and worst < 0.02, (moved, worst)
+    assert abs(att.roll) < 0.02 and abs(att.pitch) < 0.05
+
+
+def test_tcp_endpoint_and_repeated_commands(tmp_path: Path, stack) -> None:
+    from tests.processes import Proc
+
+    s, gcs = stack(sitl=False)
+    gcs.close()
+    s.ap.stop()  # type: ignore[union-attr]
+    port = free_udp_port()
+    s.ap = Proc("uuv-autopilot", "--mavlink", f"tcpin:127.0.0.1:{port}", "--param-file",
+                str(s.param_file))
+    s.procs.append(s.ap)
+    s.ap.wait_for("uuv-autopilot: node 10")
+    c = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=249)
+    try:
+        hb = c.wait_heartbeat(timeout=10)
+        assert hb is not None and hb.type == ml.MAV_TYPE_SUBMARINE
+        # the same command twice (a GCS retrying with confirmation 1): same answer, no effect
+        for confirmation in (0, 1):
+            c.mav.command_long_send(1, 1, ml.MAV_CMD_COMPONENT_ARM_DISARM, confirmation,
+                                    0, 0, 0, 0, 0, 0, 0)
+            ack = c.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
+            assert ack is not None and ack.result == ml.MAV_RESULT_ACCEPTED
+    finally:
+        c.close()
