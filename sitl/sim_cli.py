@@ -41,6 +41,12 @@ def build_parser() -> ArgumentParser:
     ap.add_argument("--log", metavar="CSV", help="write the run log (CSV schema in the README)")
     ap.add_argument("--plots", metavar="DIR", help="write the paper's Figs. 2-7 as PNGs")
     ap.add_argument("--quiet", action="store_true", help="do not print the metrics table")
+    ap.add_argument("--runs", type=int, metavar="N",
+                    help="Monte Carlo: N runs with seeds S ... S+N-1 (--seed S, default SIM_SEED), "
+                    "vectorised; writes --runs-csv, prints a summary")
+    ap.add_argument("--runs-csv", metavar="CSV", default="runs.csv",
+                    help="per-run metrics of --runs (default runs.csv)")
+    ap.add_argument("--runs-plot", metavar="PNG", help="distribution plot of --runs")
     ap.add_argument("--reference", action="store_true",
                     help="run the readable numpy reference implementation instead of the "
                     "scalar fast path (same equations, slower)")
@@ -97,6 +103,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         params = resolve_params(args)
     except (ParamError, ParamFileError) as exc:
         fail(PROG, str(exc))
+    if args.runs is not None:
+        return run_batch(args, params)
     if args.duration < params["SIM_DT"]:
         fail(PROG, f"--duration {args.duration:g} s is shorter than one step "
                    f"({params['SIM_DT']:g} s)")
@@ -124,6 +132,37 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"wrote {len(paths)} figures to {args.plots}")
     except OSError as exc:
         fail(PROG, f"cannot write output: {exc.filename}: {exc.strerror}", code=1)
+    return 0
+
+
+def run_batch(args: argparse.Namespace, params: ParamSet) -> int:
+    from sitl.batch import simulate_batch
+    from sitl.campaign_report import distribution_plot, summary, write_runs_csv
+
+    if args.runs < 1:
+        fail(PROG, f"--runs must be at least 1, got {args.runs}")
+    if args.controller != "antsmc" or args.integrator == "rk4" or params["SIM_INTEG"] != 0:
+        fail(PROG, "--runs supports the ANTSMC with forward Euler (the paper's settings)")
+    if args.log or args.plots:
+        fail(PROG, "--log and --plots are for single runs; --runs writes --runs-csv")
+    first = int(params["SIM_SEED"])
+    seeds = list(range(first, first + args.runs))
+    n_steps = int(round(args.duration / params["SIM_DT"]))
+    from tqdm import tqdm
+
+    with tqdm(total=n_steps, desc=f"{args.runs} runs", unit="step", disable=args.quiet,
+              file=sys.stderr) as bar:
+        result = simulate_batch(params, seeds, args.duration, args.scenario,
+                                progress=lambda k: bar.update(1))
+    try:
+        write_runs_csv(args.runs_csv, result, {n: params[n] for n in (
+            "CUR_MU", "CUR_KAPPA", "CUR_SIGMA", "SIM_DT")})
+        if args.runs_plot:
+            distribution_plot(args.runs_plot, result)
+    except OSError as exc:
+        fail(PROG, f"cannot write output: {exc.filename}: {exc.strerror}", code=1)
+    if not args.quiet:
+        print(summary(result))
     return 0
 
 

@@ -185,3 +185,20 @@ def test_stack_runs_both_processes_and_prefixes_output(tmp_path: Path) -> None:
     assert plot.returncode == 0, plot.stderr
     assert "(300 rows)" in plot.stdout and "reaching time" in plot.stdout
     assert (tmp_path / "can.log").stat().st_size > 100_000  # ~19 frames per step
+
+
+def test_monte_carlo_runs_csv_and_summary(tmp_path: Path) -> None:
+    # 4 runs with seeds 10 ... 13; per-run CSV with the metrics, the seed and parameters; the
+    # summary reports median / p95 / worst and the authority fraction.
+    csv_path, png = tmp_path / "runs.csv", tmp_path / "runs.png"
+    proc = run_cli("uuv-sim", "--runs", "4", "--seed", "10", "--duration", "25", "--runs-csv",
+                   str(csv_path), "--runs-plot", str(png))
+    assert proc.returncode == 0, proc.stderr
+    lines = csv_path.read_text().splitlines()
+    assert lines[0].startswith("seed,rmse_pos,max_pos_err,") and "CUR_SIGMA" in lines[0]
+    assert [int(r.split(",")[0]) for r in lines[1:]] == [10, 11, 12, 13]
+    assert "4 runs, seeds 10 ... 13" in proc.stdout and "median" in proc.stdout
+    assert "exceeded thrust authority" in proc.stdout
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    bad = run_cli("uuv-sim", "--runs", "0")
+    assert bad.returncode == 2 and "--runs must be at least 1" in bad.stderr

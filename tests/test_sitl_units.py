@@ -223,3 +223,41 @@ def test_fast_simulation_equals_the_reference_trajectory(currents: int) -> None:
     fast, ref = simulate(p, 100.0), simulate(p, 100.0, fast=False)
     assert np.abs(fast.eta - ref.eta).max() <= 1e-9 * np.abs(ref.eta).max()
     assert np.abs(fast.nu - ref.nu).max() <= 1e-8 * np.abs(ref.nu).max()
+
+
+def test_batch_draws_the_same_current_noise_as_single_runs() -> None:
+    # One generator per seed; n draws at once equal n successive draws (CurrentSource).
+    from sitl.batch import current_noise
+
+    w = current_noise([7, 8], 50, 2.0)
+    for row, seed in zip(w, (7, 8), strict=True):
+        rng = np.random.default_rng(seed)
+        np.testing.assert_array_equal(row, [2.0 * rng.standard_normal() for _ in range(50)])
+
+
+def test_batch_metrics_equal_single_runs() -> None:
+    # Three seeds of the paper scenario, 40 s, vectorised and one by one. Same equations
+    # (autopilot/core/scalar.py with numpy arrays): metrics agree to rounding. Tolerance 1e-9
+    # relative for the pose-derived metrics; thrust-derived ones (chattering) to 1e-5, since the
+    # thrusts amplify rounding through sig(s)^(1/2) (measured 1e-6).
+    from sitl.batch import simulate_batch
+    from sitl.metrics import compute_metrics
+
+    p = ParamSet()
+    seeds = [1, 2, 3]
+    b = simulate_batch(p, seeds, 40.0)
+    for i, seed in enumerate(seeds):
+        q = ParamSet({"SIM_SEED": seed})
+        r = simulate(q, 40.0)
+        from autopilot.vehicle import config
+
+        m = compute_metrics(config.vehicle_model(q), r.t, r.eta, r.eta_d, r.thrust,
+                            r.saturated, r.s, r.vc_ned)
+        assert b.rmse_pos[i] == pytest.approx(m.rmse_pos, rel=1e-9)
+        assert b.max_pos_err[i] == pytest.approx(m.max_pos_err, rel=1e-9)
+        np.testing.assert_allclose(b.max_att_err[i], m.max_att_err, rtol=1e-8, atol=1e-12)
+        assert b.reach_time[i] == m.reach_time
+        assert b.sat_fraction[i] == pytest.approx(m.sat_fraction, abs=2e-4)  # <= 2 steps
+        assert b.chattering[i] == pytest.approx(m.chattering, rel=1e-5)
+        assert b.mean_sq_thrust[i] == pytest.approx(m.mean_sq_thrust, rel=1e-6)
+        np.testing.assert_allclose(b.peak_disturbance[i], m.peak_disturbance, rtol=1e-9)

@@ -10,18 +10,71 @@ paper's notation); this module computes the same quantities without building 6x6
 
 Same arithmetic up to the order of operations and the solve: results agree with the references
 to rounding (tests: 1e-12 relative per call, 1e-9 along 20 s trajectories).
+
+The functions are generic over an ``ops`` namespace: ``FLOAT`` (math on Python floats, the
+default, for one vehicle) or ``ARRAY`` (numpy), where every state component is an array over
+many runs at once (``sitl/batch.py``): the same lines of algebra serve both.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
 
 from autopilot.core.allocation import ThrusterGeometry
 from autopilot.core.antsmc import AntsmcGains
 from autopilot.core.model import VehicleModel
 
-F6 = list[float]
+F6 = list[Any]
+
+
+class _FloatOps:
+    cos = staticmethod(math.cos)
+    sin = staticmethod(math.sin)
+    abs = staticmethod(abs)
+
+    @staticmethod
+    def sig(x: float, a: float) -> float:
+        return math.copysign(abs(x) ** a, x) if x != 0.0 else 0.0
+
+    @staticmethod
+    def wrap(a: float) -> float:
+        w = math.fmod(a + math.pi, 2.0 * math.pi)
+        if w < 0.0:
+            w += 2.0 * math.pi
+        w -= math.pi
+        return w + 2.0 * math.pi if w <= -math.pi else w
+
+    @staticmethod
+    def submerged(z: float, height: float) -> float:
+        return 1.0 if z >= 0.0 else max(0.0, 1.0 + z / height)
+
+
+class _ArrayOps:
+    cos = staticmethod(np.cos)
+    sin = staticmethod(np.sin)
+    abs = staticmethod(np.abs)
+
+    @staticmethod
+    def sig(x: Any, a: float) -> Any:
+        return np.sign(x) * np.abs(x) ** a
+
+    @staticmethod
+    def wrap(a: Any) -> Any:
+        w = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
+        return np.where(w <= -np.pi, w + 2.0 * np.pi, w)
+
+    @staticmethod
+    def submerged(z: Any, height: float) -> Any:
+        return np.where(z >= 0.0, 1.0, np.maximum(0.0, 1.0 + z / height))
+
+
+FLOAT = _FloatOps()
+ARRAY = _ArrayOps()
+Ops = _FloatOps | _ArrayOps
 
 
 class ScalarModel:
@@ -41,9 +94,9 @@ class ScalarModel:
         self.free_surface = bool(model.free_surface)
 
 
-def _trig(phi: float, theta: float, psi: float) -> tuple[float, ...]:
-    return (math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta), math.cos(psi),
-            math.sin(psi))
+def _trig(phi: Any, theta: Any, psi: Any, ops: Ops = FLOAT) -> tuple[Any, ...]:
+    c, s = ops.cos, ops.sin
+    return (c(phi), s(phi), c(theta), s(theta), c(psi), s(psi))
 
 
 def _R(cf: float, sf: float, ct: float, st: float, cp: float, sp: float) -> tuple[float, ...]:
@@ -60,10 +113,10 @@ def _g(sm: ScalarModel, cf: float, sf: float, ct: float, st: float, submerged: f
     return (wb * st, -wb * ct * sf, -wb * ct * cf, -sm.rbz * B * ct * sf, -sm.rbz * B * st)
 
 
-def nu_dot(sm: ScalarModel, eta: Sequence[float], nu: Sequence[float], tau: Sequence[float],
-           vc: Sequence[float]) -> F6:
+def nu_dot(sm: ScalarModel, eta: Any, nu: Any, tau: Any,
+           vc: Any, ops: Ops = FLOAT) -> F6:
     """plant.nu_dot: eq. (19) with the body-frame current and the free surface."""
-    cf, sf, ct, st, cp, sp = _trig(eta[3], eta[4], eta[5])
+    cf, sf, ct, st, cp, sp = _trig(eta[3], eta[4], eta[5], ops)
     R = _R(cf, sf, ct, st, cp, sp)
     u, v, w, p, q, r = nu
     # nu_r = nu - [R^T v_c; 0]
@@ -97,10 +150,8 @@ def nu_dot(sm: ScalarModel, eta: Sequence[float], nu: Sequence[float], tau: Sequ
     h = [h0, h1, h2, h3, h4, h5]
     for i in range(6):
         x = nr[i]
-        h[i] -= (L[i] + Q[i] * abs(x)) * x
-    sub = 1.0
-    if sm.free_surface and eta[2] < 0.0:
-        sub = max(0.0, 1.0 + eta[2] / sm.height)
+        h[i] -= (L[i] + Q[i] * ops.abs(x)) * x
+    sub = ops.submerged(eta[2], sm.height) if sm.free_surface else 1.0
     g = _g(sm, cf, sf, ct, st, sub)
     for i in range(5):
         h[i] += g[i]
@@ -108,8 +159,8 @@ def nu_dot(sm: ScalarModel, eta: Sequence[float], nu: Sequence[float], tau: Sequ
     return [(tau[i] - h[i]) / Md[i] for i in range(6)]
 
 
-def eta_dot(eta: Sequence[float], nu: Sequence[float]) -> F6:
-    cf, sf, ct, st, cp, sp = _trig(eta[3], eta[4], eta[5])
+def eta_dot(eta: Any, nu: Any, ops: Ops = FLOAT) -> F6:
+    cf, sf, ct, st, cp, sp = _trig(eta[3], eta[4], eta[5], ops)
     R = _R(cf, sf, ct, st, cp, sp)
     u, v, w, p, q, r = nu
     tt = st / ct
@@ -118,31 +169,19 @@ def eta_dot(eta: Sequence[float], nu: Sequence[float]) -> F6:
             p + sf * tt * q + cf * tt * r, cf * q - sf * r, (sf * q + cf * r) / ct]
 
 
-def step_euler(sm: ScalarModel, eta: Sequence[float], nu: Sequence[float], tau: Sequence[float],
-               vc: Sequence[float], dt: float) -> tuple[F6, F6]:
+def step_euler(sm: ScalarModel, eta: Any, nu: Any, tau: Any,
+               vc: Any, dt: float, ops: Ops = FLOAT) -> tuple[F6, F6]:
     """plant.step_euler (ERRATA 13)."""
-    ed = eta_dot(eta, nu)
-    nd = nu_dot(sm, eta, nu, tau, vc)
+    ed = eta_dot(eta, nu, ops)
+    nd = nu_dot(sm, eta, nu, tau, vc, ops)
     return [eta[i] + dt * ed[i] for i in range(6)], [nu[i] + dt * nd[i] for i in range(6)]
 
 
-def _wrap(a: float) -> float:
-    w = math.fmod(a + math.pi, 2.0 * math.pi)
-    if w < 0.0:
-        w += 2.0 * math.pi
-    w -= math.pi
-    return w + 2.0 * math.pi if w <= -math.pi else w
-
-
-def _sig(x: float, a: float) -> float:
-    return math.copysign(abs(x) ** a, x) if x != 0.0 else 0.0
-
-
-def antsmc_tau(sm: ScalarModel, gains: AntsmcGains, eta: Sequence[float], nu: Sequence[float],
-               ref_eta: Sequence[float], ref_dot: Sequence[float], ref_ddot: Sequence[float],
-               K1: Sequence[float]) -> tuple[F6, F6]:
+def antsmc_tau(sm: ScalarModel, gains: AntsmcGains, eta: Any, nu: Any,
+               ref_eta: Any, ref_dot: Any, ref_ddot: Any,
+               K1: Any, ops: Ops = FLOAT) -> tuple[F6, F6]:
     """antsmc.control_tau: tau of eqs. (26)-(27) with ERRATA 6, and s of eq. (24)."""
-    cf, sf, ct, st, cp, sp = _trig(eta[3], eta[4], eta[5])
+    cf, sf, ct, st, cp, sp = _trig(eta[3], eta[4], eta[5], ops)
     R = _R(cf, sf, ct, st, cp, sp)
     u, v, w, p, q, r = nu
     tt = st / ct
@@ -161,7 +200,7 @@ def antsmc_tau(sm: ScalarModel, gains: AntsmcGains, eta: Sequence[float], nu: Se
          u * a1 - v * a0 + p * b1 - q * b0)
     g = _g(sm, cf, sf, ct, st, 1.0) + (0.0,)
     L, Q = sm.L, sm.Q
-    acc = [(-c[i] + (L[i] + Q[i] * abs(nu[i])) * nu[i] - g[i]) / Md[i] for i in range(6)]
+    acc = [(-c[i] + (L[i] + Q[i] * ops.abs(nu[i])) * nu[i] - g[i]) / Md[i] for i in range(6)]
     # J_dot nu = [R (w x v); T_dot w], T_dot = dT/dphi phi_dot + dT/dtheta theta_dot
     wx = (q * w - r * v, r * u - p * w, p * v - q * u)
     phd, thd = ed[3], ed[4]
@@ -178,16 +217,17 @@ def antsmc_tau(sm: ScalarModel, gains: AntsmcGains, eta: Sequence[float], nu: Se
          acc[3] + sf * tt * acc[4] + cf * tt * acc[5] + jd3,
          cf * acc[4] - sf * acc[5] + jd4,
          (sf * acc[4] + cf * acc[5]) / ct + jd5)
+    sig = ops.sig
     for i in range(6):
         e = ref_eta[i] - eta[i]
         if i >= 3:
-            e = _wrap(e)
+            e = ops.wrap(e)
         e_dot = ref_dot[i] - ed[i]
         bi, ai = float(be[i]), float(al[i])
-        si = e + ai * _sig(e_dot, bi)
+        si = e + ai * sig(e_dot, bi)
         s[i] = si
-        delta = _sig(e_dot, 2.0 - bi) / (ai * bi)
-        u_a = -float(K1[i]) * _sig(si, 0.5) - float(K2[i]) * si
+        delta = sig(e_dot, 2.0 - bi) / (ai * bi)
+        u_a = -K1[i] * sig(si, 0.5) - float(K2[i]) * si
         wv[i] = ref_ddot[i] - f[i] + delta - u_a
     # tau = M J^-1 w with J^-1 = blockdiag(R^T, T^-1)
     x0 = R[0] * wv[0] + R[3] * wv[1] + R[6] * wv[2]

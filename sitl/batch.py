@@ -1,0 +1,159 @@
+"""Vectorised Monte Carlo: many in-process runs (one current seed each) advanced together.
+
+Every state component is an array over the runs; the equations are the ones of
+``autopilot/core/scalar.py`` evaluated with ``ops=ARRAY``, so a batch run is the same
+computation as ``simulate`` (ANTSMC, forward Euler or the paper scenario's settings) up to
+floating-point rounding of numpy's elementwise functions (tests: pose within 1e-9 relative).
+Metrics are accumulated on the fly (the definitions of ``sitl.metrics``), so memory stays at a
+few arrays per run plus the pre-drawn current noise.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from autopilot.core import scalar
+from autopilot.core.allocation import thrust_authority
+from autopilot.core.currents import CurrentModel
+from autopilot.core.reference import trajectory
+from autopilot.vehicle import config
+from autopilot.vehicle.param_registry import ParamSet
+from sitl.metrics import S_BAND, T_SETTLE
+
+Arr = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    seeds: NDArray[np.int64]
+    rmse_pos: Arr
+    max_pos_err: Arr
+    max_att_err: Arr  # (N, 3)
+    reach_time: Arr
+    sat_fraction: Arr
+    chattering: Arr
+    mean_sq_thrust: Arr
+    peak_disturbance: Arr  # (N, 6)
+    exceeded_authority: NDArray[np.bool_]  # the current's drag beat the thrusters on an axis
+    final_eta: Arr  # (N, 6)
+
+
+def current_noise(seeds: Sequence[int], n: int, sigma: float) -> Arr:
+    """w_k for every run: the same draws as CurrentSource (default_rng(seed), one per step)."""
+    return np.stack([sigma * np.random.default_rng(s).standard_normal(n) for s in seeds])
+
+
+def simulate_batch(params: ParamSet, seeds: Sequence[int], duration: float,
+                   scenario: str = "paper-helix",
+                   progress: Callable[[int], None] | None = None) -> BatchResult:
+    if params["SIM_INTEG"] != 0:
+        raise ValueError("batch runs use forward Euler (SIM_INTEG 0)")
+    dt = params["SIM_DT"]
+    n = int(round(duration / dt))
+    N = len(seeds)
+    model = config.vehicle_model(params)
+    geom = config.thruster_geometry(params)
+    gains = config.antsmc_gains(params)
+    cur = config.current_params(params)
+    sm = scalar.ScalarModel(model)
+    A = scalar.ARRAY
+    B, Binv, lim = geom.B, geom.B_inv, geom.thrust_max
+    col = (6, 1)
+    K_min, k_alpha, mu = (np.reshape(x, col) for x in (gains.K_min, gains.k_alpha, gains.mu))
+    ref_fn = trajectory(scenario, np.zeros(6))
+    eta, nu = np.zeros((6, N)), np.zeros((6, N))
+    K1 = np.repeat(np.reshape(gains.K1_0, col), N, axis=1)
+    rate: Arr | None = None
+    U = np.zeros(N)
+    w = current_noise(seeds, n, cur.sigma) if cur.model == CurrentModel.GAUSS_MARKOV else None
+    direction = np.array([math.cos(cur.alpha_c) * math.cos(cur.beta_c), math.sin(cur.beta_c),
+                          math.sin(cur.alpha_c) * math.cos(cur.beta_c)]).reshape(3, 1)
+    authority = thrust_authority(geom).reshape(col)
+    Alin = np.reshape(model.added_mass[:3], (3, 1))
+    L3, Q3 = np.reshape(model.lin_damping[:3], (3, 1)), np.reshape(model.quad_damping[:3], (3, 1))
+    # accumulators
+    sq_err = np.zeros(N)
+    late_n = 0
+    max_err = np.zeros(N)
+    max_att = np.zeros((3, N))
+    reach = np.full(N, np.nan)
+    sat_steps = np.zeros(N)
+    chatter = np.zeros(N)
+    t_sq = np.zeros(N)
+    peak = np.zeros((6, N))
+    exceeded = np.zeros(N, dtype=bool)
+    T_prev: Arr | None = None
+    for k in range(n):
+        t = k * dt
+        ref = ref_fn(t)
+        if rate is not None:
+            K1 = K1 + dt * rate
+        tau_l, s_l = scalar.antsmc_tau(sm, gains, eta, nu, ref.eta, ref.eta_dot, ref.eta_ddot,
+                                       K1, A)
+        tau, s = np.array(tau_l), np.array(s_l)
+        rate = np.where(K1 > K_min, k_alpha * np.sign(np.abs(s) - mu), K_min)
+        tau = np.where(np.isfinite(tau).all(axis=0), tau, 0.0)
+        T = Binv @ tau
+        sat = np.abs(T) > lim
+        T = np.clip(T, -lim, lim)
+        # current over this step: V_c = U_c + kappa (or kappa, or 0)
+        if cur.model == CurrentModel.OFF:
+            Vc = np.zeros(N)
+        elif cur.model == CurrentModel.CONSTANT:
+            Vc = np.full(N, cur.kappa)
+        else:
+            Vc = U + cur.kappa
+        vc = direction * Vc
+        # metrics of row k (as sitl.metrics: state at t_k, thrust over the step)
+        if t >= T_SETTLE - 1e-9:
+            d2 = ((ref.eta[:3, None] - eta[:3]) ** 2).sum(axis=0)
+            sq_err += d2
+            late_n += 1
+            max_err = np.maximum(max_err, np.sqrt(d2))
+            max_att = np.maximum(max_att, np.abs(A.wrap(ref.eta[3:, None] - eta[3:])))
+        inside = np.all(np.abs(s) < S_BAND, axis=0) & np.isnan(reach)
+        reach[inside] = t
+        sat_steps += sat.any(axis=0)
+        if T_prev is not None:
+            chatter += np.abs(T - T_prev).sum(axis=0)
+        T_prev = T
+        t_sq += (T * T).sum(axis=0)
+        gamma = _disturbance(eta, vc, Alin, L3, Q3)
+        peak = np.maximum(peak, np.abs(gamma))
+        exceeded |= np.any(np.abs(gamma) > authority, axis=0)
+        # plant: forward Euler (ERRATA 13)
+        e_dot = scalar.eta_dot(eta, nu, A)
+        n_dot = scalar.nu_dot(sm, eta, nu, list(B @ T), list(vc), A)
+        eta = eta + dt * np.array(e_dot)
+        nu = nu + dt * np.array(n_dot)
+        if w is not None:
+            U = U + dt * (-cur.mu * U + w[:, k])
+        if progress is not None:
+            progress(k)
+    late = max(late_n, 1)
+    return BatchResult(
+        seeds=np.asarray(seeds), rmse_pos=np.sqrt(sq_err / late), max_pos_err=max_err,
+        max_att_err=max_att.T, reach_time=reach, sat_fraction=sat_steps / n,
+        chattering=chatter / max(n - 1, 1), mean_sq_thrust=t_sq / (6 * n),
+        peak_disturbance=peak.T, exceeded_authority=exceeded, final_eta=eta.T)
+
+
+def _disturbance(eta: Arr, vc_ned: Arr, Alin: Arr, L3: Arr, Q3: Arr) -> Arr:
+    """gamma of eq. (20) for an irrotational current: [D(nu_c) v_c; v_c x (A_lin v_c)]."""
+    cf, sf, ct, st, cp, sp = (np.cos(eta[3]), np.sin(eta[3]), np.cos(eta[4]), np.sin(eta[4]),
+                              np.cos(eta[5]), np.sin(eta[5]))
+    R = [cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st,
+         sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf,
+         -st, ct * sf, ct * cf]
+    v = np.array([R[0] * vc_ned[0] + R[3] * vc_ned[1] + R[6] * vc_ned[2],
+                  R[1] * vc_ned[0] + R[4] * vc_ned[1] + R[7] * vc_ned[2],
+                  R[2] * vc_ned[0] + R[5] * vc_ned[1] + R[8] * vc_ned[2]])
+    lin = -(L3 + Q3 * np.abs(v)) * v
+    a = Alin * v
+    rot = np.cross(v, a, axis=0)
+    return np.concatenate([lin, rot])
