@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 OUT    ?= out
 
-.PHONY: demo test lint typecheck clean venv
+.PHONY: demo test bench clean venv
 
 venv: $(STAMP)
 
@@ -32,6 +32,9 @@ test: $(STAMP)
 	$(BIN)/ruff check autopilot sitl tools tests
 	$(BIN)/mypy
 	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/uuv-bench
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache .mypy_cache .ruff_cache

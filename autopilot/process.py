@@ -72,6 +72,7 @@ class AutopilotProcess:
         self.stop_requested = False
         self.reboot = False
         self.commands_sent = 0
+        self.latencies: list[float] = []
         self._boot = time.monotonic()
         self._bad_reported = 0
 
@@ -91,6 +92,10 @@ class AutopilotProcess:
             cmd = command_from_thrust(thrust, self.full_scale)
             self.node.publish(RawCommand(cmd), self.node_id, transfer_id=r.transfer_id)
             self.commands_sent += 1
+            # control latency: last navigation frame received -> RawCommand sent
+            self.latencies.append(time.monotonic() - r.timestamp)
+            if len(self.latencies) > 200_000:
+                del self.latencies[:100_000]
             if self.log is not None:
                 self._log_row(sample.t, sample.eta, sample.nu, cmd)
         elif isinstance(m, EscStatus) and r.source == self.esc_id:
@@ -234,8 +239,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         node.close()
         if server is not None:
             server.ep.close()
+    lat = sorted(proc.latencies)
+    latency = (f", control latency p50 {lat[len(lat) // 2] * 1e3:.3f} ms p99 "
+               f"{lat[int(len(lat) * 0.99)] * 1e3:.3f} ms max {lat[-1] * 1e3:.3f} ms"
+               if lat else "")
     print(f"{PROG}: stopped after {vehicle.samples} navigation samples, "
-          f"{proc.commands_sent} commands", flush=True)
+          f"{proc.commands_sent} commands{latency}", flush=True)
     if proc.reboot:
         argv_again = [a for a in sys.argv[1:] if a != "--arm-on-start"]
         os.execv(sys.executable, [sys.executable, "-m", "autopilot.process", *argv_again])

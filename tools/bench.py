@@ -1,0 +1,141 @@
+"""``uuv-bench``: the performance table of the README, measured here and now.
+
+Each row is repeated (``--repeat``, default 3) and reported as median [min, max]; ratios are
+taken within the same run. Rows: in-process 100 s run (scalar fast path and the numpy
+reference), Monte Carlo batches of 1, 10, 100 and 1,000 runs x 100 s (with peak memory),
+cost against the step size, two-process lockstep SITL over the default virtual bus, and the
+control latency in real time (navigation frame received -> RawCommand sent).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from autopilot.cli_common import ArgumentParser
+
+BIN = Path(sys.executable).parent
+
+
+def timed(fn: Callable[[], object], repeat: int) -> list[float]:
+    out = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def fmt(xs: list[float]) -> str:
+    return f"{statistics.median(xs):.3f} s [{min(xs):.3f}, {max(xs):.3f}]"
+
+
+def in_process(repeat: int, dt: float = 0.01) -> tuple[list[float], list[float]]:
+    from autopilot.vehicle.param_registry import ParamSet
+    from sitl.simulation import simulate
+
+    p = ParamSet({"SIM_DT": dt})
+    fast = timed(lambda: simulate(p, 100.0), repeat)
+    ref = timed(lambda: simulate(p, 100.0, fast=False), max(1, repeat // 2))
+    return fast, ref
+
+
+def batch_child(n: int) -> None:
+    """Run in a fresh process: one batch, print wall time and peak RSS as JSON."""
+    import resource
+
+    from autopilot.vehicle.param_registry import ParamSet
+    from sitl.batch import simulate_batch
+
+    t0 = time.perf_counter()
+    simulate_batch(ParamSet(), list(range(n)), 100.0)
+    wall = time.perf_counter() - t0
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # MiB (Linux: KiB)
+    print(json.dumps({"wall": wall, "rss_mib": rss}))
+
+
+def batch(n: int, repeat: int) -> tuple[list[float], float]:
+    walls, rss = [], 0.0
+    for _ in range(repeat):
+        out = subprocess.run([sys.executable, "-m", "tools.bench", "--batch-child", str(n)],
+                             capture_output=True, text=True, check=True)
+        d = json.loads(out.stdout.strip().splitlines()[-1])
+        walls.append(d["wall"])
+        rss = max(rss, d["rss_mib"])
+    return walls, rss
+
+
+def lockstep(repeat: int, duration: float = 100.0) -> list[float]:
+    speeds = []
+    for _ in range(repeat):
+        ap = subprocess.Popen([str(BIN / "uuv-autopilot"), "--arm-on-start", "--trajectory",
+                               "paper-helix", "--no-mavlink", "--param-file", "none"],
+                              stdout=subprocess.DEVNULL)
+        try:
+            out = subprocess.run([str(BIN / "uuv-sitl"), "--speedup", "0", "--duration",
+                                  str(duration)], capture_output=True, text=True, timeout=600)
+        finally:
+            ap.terminate()
+            ap.wait(10)
+        m = re.search(r"\(([\d.]+)x real time\)", out.stdout)
+        speeds.append(float(m.group(1)) if m else float("nan"))
+    return speeds
+
+
+def latency(seconds: float = 20.0) -> str:
+    ap = subprocess.Popen([str(BIN / "uuv-autopilot"), "--arm-on-start", "--trajectory",
+                           "paper-helix", "--no-mavlink", "--param-file", "none"],
+                          stdout=subprocess.PIPE, text=True)
+    subprocess.run([str(BIN / "uuv-sitl"), "--speedup", "1", "--duration", str(seconds)],
+                   capture_output=True, timeout=seconds * 3 + 30)
+    ap.terminate()
+    out, _ = ap.communicate(timeout=10)
+    m = re.search(r"control latency (.*)", out)
+    return m.group(1) if m else "n/a"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = ArgumentParser(prog="uuv-bench", description=__doc__)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--quick", action="store_true", help="skip the 1,000-run batch")
+    ap.add_argument("--batch-child", type=int, help=argparse_hidden())
+    args = ap.parse_args(argv)
+    if args.batch_child is not None:
+        batch_child(args.batch_child)
+        return 0
+    r = args.repeat
+    print(f"uuv-bench: {r} repetitions, median [min, max]")
+    fast, ref = in_process(r)
+    print(f"in-process paper-helix 100 s, dt 0.01 (10,000 steps): scalar fast path {fmt(fast)}"
+          f" = {100 / statistics.median(fast):.0f}x real time; numpy reference {fmt(ref)}; "
+          f"ratio {statistics.median(ref) / statistics.median(fast):.2f}x")
+    for dt in (0.02, 0.005):
+        t, _ = in_process(1, dt)
+        print(f"  step size {dt:g} s ({int(100 / dt)} steps): {t[0]:.3f} s")
+    sizes = (1, 10, 100) if args.quick else (1, 10, 100, 1000)
+    for n in sizes:
+        walls, rss = batch(n, r if n < 1000 else max(1, r - 1))
+        med = statistics.median(walls)
+        print(f"Monte Carlo batch {n:>4} runs x 100 s: {fmt(walls)} = "
+              f"{n * 100 / med:,.0f}x real time in total; peak memory {rss:.0f} MiB")
+    speeds = lockstep(r)
+    print(f"two-process lockstep SITL, 100 s, default virtual bus: median "
+          f"{statistics.median(speeds):.1f}x real time [{min(speeds):.1f}, {max(speeds):.1f}]")
+    print(f"control latency, real time, nav frame received -> RawCommand sent: {latency()}")
+    return 0
+
+
+def argparse_hidden() -> str:
+    import argparse
+
+    return argparse.SUPPRESS
+
+
+if __name__ == "__main__":
+    sys.exit(main())
