@@ -157,3 +157,61 @@ def _disturbance(eta: Arr, vc_ned: Arr, Alin: Arr, L3: Arr, Q3: Arr) -> Arr:
     a = Alin * v
     rot = np.cross(v, a, axis=0)
     return np.concatenate([lin, rot])
+
+
+_COUNTER: object = None  # steps done, shared with the parent (set in each worker)
+
+
+def _init_worker(counter: object) -> None:
+    global _COUNTER
+    _COUNTER = counter
+
+
+def _worker(args: tuple[dict[str, float], list[int], float, str]) -> BatchResult:
+    overrides, seeds, duration, scenario = args
+    params = ParamSet(overrides)
+    counter = _COUNTER
+
+    def tick(k: int) -> None:
+        if k % 100 == 99 and counter is not None:
+            with counter.get_lock():  # type: ignore[attr-defined]
+                counter.value += 100  # type: ignore[attr-defined]
+
+    return simulate_batch(params, seeds, duration, scenario, progress=tick)
+
+
+def simulate_batch_parallel(params: ParamSet, seeds: Sequence[int], duration: float,
+                            scenario: str = "paper-helix", workers: int = 0,
+                            progress: Callable[[int], None] | None = None) -> BatchResult:
+    """simulate_batch split over processes (runs are independent: identical results).
+
+    ``workers`` 0 = one per CPU core, used only when there are enough runs to pay for the
+    processes (>= 64 per worker). ``progress`` receives the number of steps done, summed over
+    the workers.
+    """
+    import multiprocessing as mp
+    import os
+
+    n_cpu = os.cpu_count() or 1
+    workers = workers or n_cpu
+    workers = max(1, min(workers, len(seeds) // 64 or 1))
+    if workers == 1:
+        return simulate_batch(params, seeds, duration, scenario,
+                              progress=None if progress is None else lambda k: progress(k + 1))
+    chunks = [list(c) for c in np.array_split(np.asarray(seeds), workers)]
+    ctx = mp.get_context("spawn")
+    counter = ctx.Value("q", 0)
+    overrides = dict(params)
+    with ctx.Pool(workers, initializer=_init_worker, initargs=(counter,)) as pool:
+        job = pool.map_async(_worker, [(overrides, [int(s) for s in c], duration, scenario)
+                                       for c in chunks])
+        while not job.ready():
+            job.wait(0.2)
+            if progress is not None:
+                progress(int(counter.value) // workers)
+        parts = job.get()
+
+    def cat(name: str) -> np.ndarray:
+        return np.concatenate([getattr(p, name) for p in parts])
+
+    return BatchResult(**{f: cat(f) for f in BatchResult.__dataclass_fields__})

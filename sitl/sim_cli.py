@@ -136,7 +136,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def run_batch(args: argparse.Namespace, params: ParamSet) -> int:
-    from sitl.batch import simulate_batch
+    from sitl.batch import simulate_batch_parallel
     from sitl.campaign_report import distribution_plot, summary, write_runs_csv
 
     if args.runs < 1:
@@ -152,8 +152,12 @@ def run_batch(args: argparse.Namespace, params: ParamSet) -> int:
 
     with tqdm(total=n_steps, desc=f"{args.runs} runs", unit="step", disable=args.quiet,
               file=sys.stderr) as bar:
-        result = simulate_batch(params, seeds, args.duration, args.scenario,
-                                progress=lambda k: bar.update(1))
+
+        def progress(done: int) -> None:
+            bar.update(max(0, min(done, n_steps) - bar.n))
+
+        result = simulate_batch_parallel(params, seeds, args.duration, args.scenario,
+                                         progress=progress)
     try:
         write_runs_csv(args.runs_csv, result, {n: params[n] for n in (
             "CUR_MU", "CUR_KAPPA", "CUR_SIGMA", "SIM_DT")})

@@ -261,3 +261,17 @@ def test_batch_metrics_equal_single_runs() -> None:
         assert b.chattering[i] == pytest.approx(m.chattering, rel=1e-5)
         assert b.mean_sq_thrust[i] == pytest.approx(m.mean_sq_thrust, rel=1e-6)
         np.testing.assert_allclose(b.peak_disturbance[i], m.peak_disturbance, rtol=1e-9)
+
+
+def test_parallel_batch_is_the_same_computation() -> None:
+    # 130 runs split over 2 worker processes give bit-identical per-run results (runs are
+    # independent; each worker runs the same code on its share of the seeds).
+    from sitl.batch import simulate_batch, simulate_batch_parallel
+
+    p = ParamSet()
+    seeds = list(range(100, 230))
+    one = simulate_batch(p, seeds, 2.0)
+    two = simulate_batch_parallel(p, seeds, 2.0, workers=2)
+    np.testing.assert_array_equal(two.seeds, seeds)
+    for name in ("rmse_pos", "max_pos_err", "chattering", "final_eta", "peak_disturbance"):
+        np.testing.assert_array_equal(getattr(two, name), getattr(one, name))

@@ -51,12 +51,13 @@ def batch_child(n: int) -> None:
     import resource
 
     from autopilot.vehicle.param_registry import ParamSet
-    from sitl.batch import simulate_batch
+    from sitl.batch import simulate_batch_parallel
 
     t0 = time.perf_counter()
-    simulate_batch(ParamSet(), list(range(n)), 100.0)
+    simulate_batch_parallel(ParamSet(), list(range(n)), 100.0)
     wall = time.perf_counter() - t0
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # MiB (Linux: KiB)
+    rss = max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+              resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024.0  # KiB -> MiB
     print(json.dumps({"wall": wall, "rss_mib": rss}))
 
 
