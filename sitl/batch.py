@@ -78,6 +78,7 @@ def simulate_batch(params: ParamSet, seeds: Sequence[int], duration: float,
     L3, Q3 = np.reshape(model.lin_damping[:3], (3, 1)), np.reshape(model.quad_damping[:3], (3, 1))
     # accumulators
     sq_err = np.zeros(N)
+    sq_all, max_all, att_all = np.zeros(N), np.zeros(N), np.zeros((3, N))
     late_n = 0
     max_err = np.zeros(N)
     max_att = np.zeros((3, N))
@@ -110,12 +111,17 @@ def simulate_batch(params: ParamSet, seeds: Sequence[int], duration: float,
             Vc = U + cur.kappa
         vc = direction * Vc
         # metrics of row k (as sitl.metrics: state at t_k, thrust over the step)
+        d2 = ((ref.eta[:3, None] - eta[:3]) ** 2).sum(axis=0)
+        att = np.abs(A.wrap(ref.eta[3:, None] - eta[3:]))
         if t >= T_SETTLE - 1e-9:
-            d2 = ((ref.eta[:3, None] - eta[:3]) ** 2).sum(axis=0)
             sq_err += d2
             late_n += 1
             max_err = np.maximum(max_err, np.sqrt(d2))
-            max_att = np.maximum(max_att, np.abs(A.wrap(ref.eta[3:, None] - eta[3:])))
+            max_att = np.maximum(max_att, att)
+        # whole-run figures: used when the run ends before T_SETTLE (as sitl.metrics does)
+        sq_all += d2
+        max_all = np.maximum(max_all, np.sqrt(d2))
+        att_all = np.maximum(att_all, att)
         inside = np.all(np.abs(s) < S_BAND, axis=0) & np.isnan(reach)
         reach[inside] = t
         sat_steps += sat.any(axis=0)
@@ -135,9 +141,10 @@ def simulate_batch(params: ParamSet, seeds: Sequence[int], duration: float,
             U = U + dt * (-cur.mu * U + w[:, k])
         if progress is not None:
             progress(k)
-    late = max(late_n, 1)
+    if late_n == 0:
+        sq_err, late_n, max_err, max_att = sq_all, n, max_all, att_all
     return BatchResult(
-        seeds=np.asarray(seeds), rmse_pos=np.sqrt(sq_err / late), max_pos_err=max_err,
+        seeds=np.asarray(seeds), rmse_pos=np.sqrt(sq_err / late_n), max_pos_err=max_err,
         max_att_err=max_att.T, reach_time=reach, sat_fraction=sat_steps / n,
         chattering=chatter / max(n - 1, 1), mean_sq_thrust=t_sq / (6 * n),
         peak_disturbance=peak.T, exceeded_authority=exceeded, final_eta=eta.T)

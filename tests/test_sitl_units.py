@@ -273,5 +273,6 @@ def test_parallel_batch_is_the_same_computation() -> None:
     one = simulate_batch(p, seeds, 2.0)
     two = simulate_batch_parallel(p, seeds, 2.0, workers=2)
     np.testing.assert_array_equal(two.seeds, seeds)
+    assert np.all(one.rmse_pos > 0)  # a 2 s run: whole-run figures, as sitl.metrics
     for name in ("rmse_pos", "max_pos_err", "chattering", "final_eta", "peak_disturbance"):
         np.testing.assert_array_equal(getattr(two, name), getattr(one, name))
