@@ -7,7 +7,7 @@ import argparse
 import signal
 import sys
 from collections.abc import Callable
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from autopilot.links.parm_file import load_parm_files
 from autopilot.vehicle.param_registry import ParamError, ParamSet
@@ -66,3 +66,23 @@ def on_stop_signals(handler: Callable[[], None]) -> None:
 
     signal.signal(signal.SIGINT, _h)
     signal.signal(signal.SIGTERM, _h)
+
+
+def open_can(prog: str, args: argparse.Namespace) -> tuple[Any, list[Any]]:
+    """The bus of --can-interface/--can-channel/--can-fd and a --can-log listener, or a
+    one-line error (exit 2 for a bad log path, 1 when the bus cannot be opened)."""
+    import can
+
+    from autopilot.links.can_bus import CanBusError, open_bus
+
+    listeners: list[can.Listener] = []
+    if getattr(args, "can_log", None):
+        try:
+            listeners.append(can.Logger(args.can_log))
+        except (OSError, ValueError) as exc:
+            fail(prog, f"cannot write CAN log {args.can_log}: {exc}")
+    try:
+        bus = open_bus(args.can_interface, args.can_channel, args.can_fd)
+    except CanBusError as exc:
+        fail(prog, str(exc), code=1)
+    return bus, listeners

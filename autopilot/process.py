@@ -14,7 +14,6 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-import can
 import numpy as np
 
 from autopilot.cli_common import (
@@ -23,12 +22,12 @@ from autopilot.cli_common import (
     add_param_options,
     fail,
     on_stop_signals,
+    open_can,
     params_from_args,
 )
 from autopilot.core.geodesy import Origin
 from autopilot.core.reference import TRAJECTORIES
 from autopilot.core.thrust_curve import command_from_thrust, thrust_from_command
-from autopilot.links.can_bus import CanBusError, open_bus
 from autopilot.links.can_node import CanNode, Received
 from autopilot.links.csv_log import NAN3, NAN6, CsvLogWriter
 from autopilot.links.dronecan.messages import (
@@ -187,16 +186,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         params = params_from_args(args)
     except (ParamError, ParamFileError) as exc:
         fail(PROG, str(exc))
-    listeners: list[can.Listener] = []
-    if args.can_log:
-        try:
-            listeners.append(can.Logger(args.can_log))
-        except (OSError, ValueError) as exc:
-            fail(PROG, f"cannot write CAN log {args.can_log}: {exc}")
-    try:
-        bus = open_bus(args.can_interface, args.can_channel, args.can_fd)
-    except CanBusError as exc:
-        fail(PROG, str(exc), code=1)
+    bus, listeners = open_can(PROG, args)
     user_file = None if args.param_file == "none" else Path(args.param_file) \
         if args.param_file else default_user_file()
     vehicle = Vehicle(params, args.controller, args.trajectory)

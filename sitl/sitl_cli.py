@@ -7,18 +7,16 @@ import math
 import sys
 from collections.abc import Sequence
 
-import can
-
 from autopilot.cli_common import (
     ArgumentParser,
     add_can_options,
     add_param_options,
     fail,
     on_stop_signals,
+    open_can,
     params_from_args,
 )
 from autopilot.core.currents import CURRENT_MODEL_NAMES
-from autopilot.links.can_bus import CanBusError, open_bus
 from autopilot.links.can_node import CanNode
 from autopilot.links.csv_log import CsvLogWriter
 from autopilot.links.parm_file import ParamFileError
@@ -68,16 +66,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         params = resolve(args)
     except (ParamError, ParamFileError) as exc:
         fail(PROG, str(exc))
-    listeners: list[can.Listener] = []
-    if args.can_log:
-        try:
-            listeners.append(can.Logger(args.can_log))
-        except (OSError, ValueError) as exc:
-            fail(PROG, f"cannot write CAN log {args.can_log}: {exc}")
-    try:
-        bus = open_bus(args.can_interface, args.can_channel, args.can_fd)
-    except CanBusError as exc:
-        fail(PROG, str(exc), code=1)
+    bus, listeners = open_can(PROG, args)
     node = CanNode(bus, {int(params["CAN_NODE_NAV"]), int(params["CAN_NODE_ESC"])},
                    fd=args.can_fd, listeners=listeners)
     log = CsvLogWriter(args.log) if args.log else None
