@@ -72,15 +72,17 @@ def batch(n: int, repeat: int) -> tuple[list[float], float]:
     return walls, rss
 
 
-def lockstep(repeat: int, duration: float = 100.0) -> list[float]:
+def lockstep(repeat: int, duration: float = 100.0, fd: bool = False) -> list[float]:
     speeds = []
+    extra = ["--can-fd"] if fd else []
     for _ in range(repeat):
         ap = subprocess.Popen([str(BIN / "uuv-autopilot"), "--arm-on-start", "--trajectory",
-                               "paper-helix", "--no-mavlink", "--param-file", "none"],
+                               "paper-helix", "--no-mavlink", "--param-file", "none", *extra],
                               stdout=subprocess.DEVNULL)
         try:
             out = subprocess.run([str(BIN / "uuv-sitl"), "--speedup", "0", "--duration",
-                                  str(duration)], capture_output=True, text=True, timeout=600)
+                                  str(duration), *extra], capture_output=True, text=True,
+                                 timeout=600)
         finally:
             ap.terminate()
             ap.wait(10)
@@ -125,9 +127,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         med = statistics.median(walls)
         print(f"Monte Carlo batch {n:>4} runs x 100 s: {fmt(walls)} = "
               f"{n * 100 / med:,.0f}x real time in total; peak memory {rss:.0f} MiB")
-    speeds = lockstep(r)
-    print(f"two-process lockstep SITL, 100 s, default virtual bus: median "
-          f"{statistics.median(speeds):.1f}x real time [{min(speeds):.1f}, {max(speeds):.1f}]")
+    for fd, label in ((False, "classic CAN"), (True, "CAN FD framing (--can-fd)")):
+        speeds = lockstep(r, fd=fd)
+        print(f"two-process lockstep SITL, 100 s, default virtual bus, {label}: median "
+              f"{statistics.median(speeds):.1f}x real time [{min(speeds):.1f}, "
+              f"{max(speeds):.1f}]")
     print(f"control latency, real time, nav frame received -> RawCommand sent: {latency()}")
     return 0
 

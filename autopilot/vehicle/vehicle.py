@@ -230,7 +230,9 @@ class Vehicle:
 
     def _control(self, s: NavSample, wall: float) -> ControlOutput | None:
         eta, nu = s.eta, s.nu
-        eta_dot = J(eta) @ nu
+        eta_dot: Vec | None = None
+        if self._need_reset or self.mode in (Mode.STABILIZE, Mode.ALT_HOLD):
+            eta_dot = J(eta) @ nu
         if self._need_reset:
             self.refmodel.reset(eta, eta_dot)
             self._target = eta.copy()
@@ -257,6 +259,7 @@ class Vehicle:
             ref = self.refmodel.step(self._target, dt)
             free = (0, 1, 2) if self.mode == Mode.STABILIZE else (0, 1)
             x, v = ref.eta.copy(), ref.eta_dot.copy()
+            assert eta_dot is not None
             for i in free:  # translation left to the pilot: no error on these axes
                 x[i], v[i] = eta[i], eta_dot[i]
                 self.refmodel.x[i], self.refmodel.v[i], self.refmodel.a[i] = eta[i], 0.0, 0.0
