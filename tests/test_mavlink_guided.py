@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from tests.mavclient import Gcs, free_udp_port, mavutil
 from tests.processes import BIN
@@ -228,3 +229,31 @@ def test_tcp_endpoint_and_repeated_commands(tmp_path: Path, stack) -> None:
             assert ack is not None and ack.result == ml.MAV_RESULT_ACCEPTED
     finally:
         c.close()
+
+
+def test_stabilize_holds_attitude_and_turns_with_the_pilot(stack) -> None:
+    # STABILIZE: attitude held by the ANTSMC, heading follows the yaw stick at
+    # r / 1000 * MAN_YAW_RATE = 0.5 * 0.5 = 0.25 rad/s through the reference model; heave is the
+    # pilot's (stick neutral = no force), so the positively buoyant vehicle rises.
+    s, gcs = stack(speedup=2.0)
+    guided_armed(gcs)
+    start = gcs.recv("LOCAL_POSITION_NED")
+    gcs.mav.set_position_target_local_ned_send(0, 1, 1, ml.MAV_FRAME_LOCAL_NED, POS_ONLY,
+                                               start.x, start.y, 1.0, 0, 0, 0, 0, 0, 0, 0, 0)
+    settle_at(gcs, np.array([start.x, start.y, 1.0]), tol=0.01, timeout=40)
+    assert gcs.command(ml.MAV_CMD_DO_SET_MODE, 1, 0, 0).result == 0  # STABILIZE
+    samples = []
+    end = time.monotonic() + 5.0
+    while time.monotonic() < end:
+        gcs.mav.manual_control_send(1, 0, 0, 500, 500, 0)
+        m = gcs.c.recv_match(type=["ATTITUDE", "LOCAL_POSITION_NED"], blocking=True,
+                             timeout=0.05)
+        if m is not None:
+            samples.append(m)
+    att = [m for m in samples if m.get_type() == "ATTITUDE"]
+    pos = [m for m in samples if m.get_type() == "LOCAL_POSITION_NED"]
+    late = att[len(att) // 2:]
+    rate = np.median([m.yawspeed for m in late])
+    assert rate == pytest.approx(0.25, rel=0.2)
+    assert max(abs(m.roll) for m in late) < 0.02 and max(abs(m.pitch) for m in late) < 0.02
+    assert pos[-1].z < 1.0 - 0.02  # rising: depth is not held in STABILIZE
