@@ -202,3 +202,43 @@ def test_monte_carlo_runs_csv_and_summary(tmp_path: Path) -> None:
     assert png.read_bytes()[:4] == b"\x89PNG"
     bad = run_cli("uuv-sim", "--runs", "0")
     assert bad.returncode == 2 and "--runs must be at least 1" in bad.stderr
+
+
+CAMPAIGN = """
+duration = 4.0
+[seeds]
+first = 3
+count = 3
+[grid]
+CUR_KAPPA = [0.3, 0.6]
+ASMC_K2_X = [0.8, 1.6]
+"""
+
+
+def test_campaign_grid_is_resumable(tmp_path: Path) -> None:
+    # 2 x 2 grid x 3 seeds = 12 runs. Interrupted after 2 cases (--max-cases), then started
+    # again: the 2 finished cases are skipped, the other 2 run, and runs.csv ends with 12 rows,
+    # each case once, seeds 3, 4, 5 in each.
+    f = tmp_path / "c.toml"
+    f.write_text(CAMPAIGN)
+    out = tmp_path / "out"
+    first = run_cli("uuv-campaign", str(f), "--out", str(out), "--max-cases", "2")
+    assert first.returncode == 0, first.stderr
+    assert "4 cases x 3 seeds; 0 already finished, 4 to run" in first.stdout
+    again = run_cli("uuv-campaign", str(f), "--out", str(out))
+    assert again.returncode == 0, again.stderr
+    assert "2 already finished, 2 to run" in again.stdout
+    import csv
+
+    with open(out / "runs.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 12
+    by_case: dict[str, list[int]] = {}
+    for r in rows:
+        by_case.setdefault(r["case"], []).append(int(r["seed"]))
+    assert len(by_case) == 4 and all(sorted(v) == [3, 4, 5] for v in by_case.values())
+    assert "12 runs" in (out / "summary.txt").read_text()
+    # a grid value out of range is refused before anything runs
+    f.write_text(CAMPAIGN.replace("[0.8, 1.6]", "[0.8, 1e9]"))
+    bad = run_cli("uuv-campaign", str(f), "--out", str(tmp_path / "o2"))
+    assert bad.returncode == 2 and "ASMC_K2_X: value 1e+09 is out of range" in bad.stderr

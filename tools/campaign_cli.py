@@ -1,0 +1,164 @@
+"""``uuv-campaign FILE``: a Monte Carlo campaign over parameters, resumable.
+
+The campaign file is TOML::
+
+    duration = 100.0              # s per run
+    scenario = "paper-helix"
+    out = "campaign-out"          # folder for runs.csv, summary.txt, distribution.png
+    [seeds]
+    first = 1                     # seeds first ... first + count - 1 for every case
+    count = 20
+    [grid]                        # cartesian product of parameter values
+    CUR_KAPPA = [0.3, 0.5]
+    ASMC_K2_X = [0.8, 1.6]
+    [random]                      # or / and: n cases drawn uniformly in ranges (seeded)
+    n = 10
+    seed = 7
+    ASMC_KA_PSI = [0.5, 3.0]
+
+Every case (one parameter set) runs its seeds as one vectorised batch (``sitl.batch``), and its
+rows are appended to ``runs.csv`` when the case is complete; a campaign started again skips
+the cases already there, so an interrupted campaign loses at most the case in progress.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import sys
+import tomllib
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from autopilot.cli_common import ArgumentParser, fail
+from autopilot.vehicle.param_registry import ParamError, ParamSet
+from sitl.batch import BatchResult, simulate_batch_parallel
+from sitl.campaign_report import distribution_plot, per_run_rows, summary
+
+PROG = "uuv-campaign"
+
+
+def load_campaign(path: Path) -> dict[str, Any]:
+    try:
+        spec = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read campaign file ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML ({exc})") from None
+    known = {"duration", "scenario", "out", "seeds", "grid", "random"}
+    unknown = set(spec) - known
+    if unknown:
+        raise ValueError(f"{path}: unknown keys {sorted(unknown)} (known: {sorted(known)})")
+    return spec
+
+
+def cases(spec: dict[str, Any]) -> list[dict[str, float]]:
+    out: list[dict[str, float]] = []
+    grid = spec.get("grid", {})
+    names = sorted(grid)
+    for combo in itertools.product(*(grid[n] for n in names)):
+        out.append({n: float(v) for n, v in zip(names, combo, strict=True)})
+    rnd = spec.get("random")
+    if rnd:
+        rng = np.random.default_rng(int(rnd.get("seed", 0)))
+        ranges = {k: v for k, v in rnd.items() if k not in ("n", "seed")}
+        for _ in range(int(rnd.get("n", 0))):
+            out.append({k: float(rng.uniform(lo, hi)) for k, (lo, hi) in sorted(ranges.items())})
+    if not out:
+        out.append({})
+    for case in out:  # every case must be a valid parameter set: fail before running any
+        ParamSet(case)
+    return out
+
+
+def case_key(case: dict[str, float]) -> str:
+    return json.dumps(case, sort_keys=True)
+
+
+def finished_cases(path: Path) -> set[str]:
+    if not path.exists():
+        return set()
+    with open(path, newline="") as fh:
+        return {row["case"] for row in csv.DictReader(fh)}
+
+
+def append_case(path: Path, case: dict[str, float], result: BatchResult) -> None:
+    rows = per_run_rows(result)
+    new = not path.exists()
+    with open(path, "a", newline="") as fh:
+        fields = ["case", *rows[0]]
+        w = csv.DictWriter(fh, fieldnames=fields)
+        if new:
+            w.writeheader()
+        for r in rows:
+            w.writerow({"case": case_key(case),
+                        **{k: repr(float(v)) if isinstance(v, float) else v
+                           for k, v in r.items()}})
+
+
+def read_all(path: Path) -> BatchResult:
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+
+    def col(name: str) -> np.ndarray:
+        return np.array([float(r[name]) for r in rows])
+
+    ax3, ax6 = ("phi", "theta", "psi"), ("x", "y", "z", "phi", "theta", "psi")
+    return BatchResult(
+        seeds=col("seed").astype(np.int64), rmse_pos=col("rmse_pos"),
+        max_pos_err=col("max_pos_err"),
+        max_att_err=np.column_stack([col(f"max_att_err_{a}") for a in ax3]),
+        reach_time=col("reach_time"), sat_fraction=col("sat_fraction"),
+        chattering=col("chattering"), mean_sq_thrust=col("mean_sq_thrust"),
+        peak_disturbance=np.column_stack([col(f"peak_disturbance_{a}") for a in ax6]),
+        exceeded_authority=col("exceeded_authority").astype(bool),
+        final_eta=np.full((len(rows), 6), np.nan))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = ArgumentParser(prog=PROG, description="Run a resumable Monte Carlo campaign file.")
+    ap.add_argument("file", type=Path)
+    ap.add_argument("--out", type=Path, help="output folder (overrides the file's 'out')")
+    ap.add_argument("--max-cases", type=int, help="stop after this many new cases")
+    args = ap.parse_args(argv)
+    try:
+        spec = load_campaign(args.file)
+        todo = cases(spec)
+    except (ValueError, ParamError, TypeError) as exc:
+        fail(PROG, str(exc))
+    duration = float(spec.get("duration", 100.0))
+    seeds_spec = spec.get("seeds", {})
+    first, count = int(seeds_spec.get("first", 1)), int(seeds_spec.get("count", 10))
+    if count < 1 or not duration > 0:
+        fail(PROG, "seeds.count must be >= 1 and duration > 0")
+    seeds = list(range(first, first + count))
+    out = args.out or Path(spec.get("out", "campaign-out"))
+    out.mkdir(parents=True, exist_ok=True)
+    runs_csv = out / "runs.csv"
+    done = finished_cases(runs_csv)
+    pending = [c for c in todo if case_key(c) not in done]
+    print(f"{PROG}: {len(todo)} cases x {count} seeds; {len(todo) - len(pending)} already "
+          f"finished, {len(pending)} to run", flush=True)
+    from tqdm import tqdm
+
+    for i, case in enumerate(tqdm(pending, desc="cases", unit="case", file=sys.stderr)):
+        if args.max_cases is not None and i >= args.max_cases:
+            break
+        result = simulate_batch_parallel(ParamSet(case), seeds, duration,
+                                         spec.get("scenario", "paper-helix"))
+        append_case(runs_csv, case, result)
+    if runs_csv.exists():
+        everything = read_all(runs_csv)
+        text = summary(everything)
+        (out / "summary.txt").write_text(text + "\n")
+        distribution_plot(out / "distribution.png", everything)
+        print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
