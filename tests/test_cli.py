@@ -242,3 +242,23 @@ def test_campaign_grid_is_resumable(tmp_path: Path) -> None:
     f.write_text(CAMPAIGN.replace("[0.8, 1.6]", "[0.8, 1e9]"))
     bad = run_cli("uuv-campaign", str(f), "--out", str(tmp_path / "o2"))
     assert bad.returncode == 2 and "ASMC_K2_X: value 1e+09 is out of range" in bad.stderr
+
+
+def test_campaign_on_a_local_dask_cluster_gives_the_local_results(tmp_path: Path) -> None:
+    # The same 2 x 2 grid on a two-worker Dask cluster (127.0.0.1) and locally: identical
+    # per-run rows (same batch computation per case; only the order of cases may differ).
+    pytest.importorskip("distributed")
+    import csv
+
+    f = tmp_path / "c.toml"
+    f.write_text(CAMPAIGN)
+    local = run_cli("uuv-campaign", str(f), "--out", str(tmp_path / "local"))
+    dask = run_cli("uuv-campaign", str(f), "--out", str(tmp_path / "dask"), "--dask", "local",
+                   timeout=180)
+    assert local.returncode == 0 and dask.returncode == 0, dask.stderr[-2000:]
+
+    def rows(d: str) -> list[tuple[str, ...]]:
+        with open(tmp_path / d / "runs.csv", newline="") as fh:
+            return sorted(tuple(r.values()) for r in csv.DictReader(fh))
+
+    assert len(rows("local")) == 12 and rows("dask") == rows("local")

@@ -119,11 +119,46 @@ def read_all(path: Path) -> BatchResult:
         final_eta=np.full((len(rows), 6), np.nan))
 
 
+def run_case(case: dict[str, float], seeds: list[int], duration: float,
+             scenario: str) -> BatchResult:
+    """One case on a Dask worker: the same batch computation as locally."""
+    from sitl.batch import simulate_batch
+
+    return simulate_batch(ParamSet(case), seeds, duration, scenario)
+
+
+def run_on_dask(where: str, pending: list[dict[str, float]], seeds: list[int],
+                duration: float, scenario: str, runs_csv: Path) -> None:
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        fail(PROG, "--dask needs the 'distributed' extra: pip install 'uuv-autopilot[distributed]'")
+    cluster = None
+    if where == "local":
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address=None)
+        client = Client(cluster)
+    else:
+        client = Client(where)
+    try:
+        futures = {client.submit(run_case, case, seeds, duration, scenario, pure=False): case
+                   for case in pending}
+        for fut in as_completed(futures):
+            append_case(runs_csv, futures[fut], fut.result())
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = ArgumentParser(prog=PROG, description="Run a resumable Monte Carlo campaign file.")
     ap.add_argument("file", type=Path)
     ap.add_argument("--out", type=Path, help="output folder (overrides the file's 'out')")
     ap.add_argument("--max-cases", type=int, help="stop after this many new cases")
+    ap.add_argument("--dask", metavar="local|ADDRESS",
+                    help="run the cases on Dask distributed (extra 'distributed'): 'local' starts "
+                    "a two-worker cluster on 127.0.0.1, or give a scheduler address")
     args = ap.parse_args(argv)
     try:
         spec = load_campaign(args.file)
@@ -145,12 +180,15 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"finished, {len(pending)} to run", flush=True)
     from tqdm import tqdm
 
-    for i, case in enumerate(tqdm(pending, desc="cases", unit="case", file=sys.stderr)):
-        if args.max_cases is not None and i >= args.max_cases:
-            break
-        result = simulate_batch_parallel(ParamSet(case), seeds, duration,
-                                         spec.get("scenario", "paper-helix"))
-        append_case(runs_csv, case, result)
+    if args.max_cases is not None:
+        pending = pending[:args.max_cases]
+    scenario = spec.get("scenario", "paper-helix")
+    if args.dask:
+        run_on_dask(args.dask, pending, seeds, duration, scenario, runs_csv)
+    else:
+        for case in tqdm(pending, desc="cases", unit="case", file=sys.stderr):
+            result = simulate_batch_parallel(ParamSet(case), seeds, duration, scenario)
+            append_case(runs_csv, case, result)
     if runs_csv.exists():
         everything = read_all(runs_csv)
         text = summary(everything)
