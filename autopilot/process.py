@@ -83,7 +83,7 @@ class AutopilotProcess:
             try:
                 sample = nav_sample(m, self.origin)
             except BadNavigation:
-                self.vehicle._reject("non_finite")
+                self.vehicle.reject_sample("non_finite")
                 return
             thrust = self.vehicle.on_nav(sample, r.timestamp)
             if thrust is None:

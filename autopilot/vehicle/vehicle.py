@@ -199,7 +199,7 @@ class Vehicle:
         """Thrusts (N) answering this sample, or None when the sample is refused."""
         last = self.last_sample
         if last is not None and sample.t < last.t:
-            self._reject("out_of_order")
+            self.reject_sample("out_of_order")
             return None
         self.health.last_nav_wall = wall
         if last is not None and sample.t == last.t:
@@ -343,7 +343,8 @@ class Vehicle:
                                f"ESC status lost for ESC {', '.join(map(str, missing))}")
             h.escs_ok = escs_ok
 
-    def _reject(self, why: str) -> None:
+    def reject_sample(self, why: str) -> None:
+        """Count a refused navigation sample; the first of each kind becomes an event."""
         self.rejected[why] = self.rejected.get(why, 0) + 1
         if self.rejected[why] == 1:
             self.events.append(f"navigation sample rejected: {why.replace('_', ' ')}")

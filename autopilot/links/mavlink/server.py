@@ -30,7 +30,6 @@ from autopilot.vehicle.modes import (
     decode_do_set_mode,
     decode_set_mode,
 )
-from autopilot.vehicle.param_registry import ParamSet
 from autopilot.vehicle.vehicle import ARM_FORCE_MAGIC, Vehicle
 
 VERSION = (0, 1, 0)
@@ -349,13 +348,13 @@ class MavlinkServer:
         t = time_boot_ms * 1e-3
         return t if 0 < t and abs(t - now) < 5.0 else now
 
-    def _guided_ok(self, name: str) -> bool:
+    def _guided_ok(self) -> bool:
         if self.vehicle.mode != Mode.GUIDED:
             return False  # ArduSub and PX4 ignore setpoints outside GUIDED / OFFBOARD
         return self.vehicle.last_sample is not None
 
     def _on_position_target_local(self, msg: Any, sender: Sender) -> None:
-        if not self._guided_ok(msg.get_type()):
+        if not self._guided_ok():
             return
         s = self.vehicle.last_sample
         assert s is not None
@@ -382,7 +381,7 @@ class MavlinkServer:
         self._apply_target(mask, pos, vel, acc, yaw, msg.yaw_rate, msg.time_boot_ms)
 
     def _on_position_target_global(self, msg: Any, sender: Sender) -> None:
-        if not self._guided_ok(msg.get_type()):
+        if not self._guided_ok():
             return
         frame = msg.coordinate_frame
         if frame not in (m.MAV_FRAME_GLOBAL_INT, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
@@ -424,7 +423,7 @@ class MavlinkServer:
         v.guided_position(p6, v6, a6, t=t, stream=stream)
 
     def _on_attitude_target(self, msg: Any, sender: Sender) -> None:
-        if not self._guided_ok(msg.get_type()):
+        if not self._guided_ok():
             return
         v = self.vehicle
         if msg.type_mask & 0x80:  # attitude ignored
@@ -616,6 +615,3 @@ class MavlinkServer:
         amps = int(round(100 * sum(e.current for e in st.values())))
         return volt, amps
 
-
-def params_changed(vehicle: Vehicle) -> Callable[[ParamSet], None]:
-    return vehicle.set_params
