@@ -29,6 +29,14 @@ def settle_at(gcs: Gcs, target: np.ndarray, tol: float = 0.01, timeout: float = 
         np.array([m.x, m.y, m.z]) - target) < tol and abs(m.vx) + abs(m.vy) + abs(m.vz) < 0.01)
 
 
+def dive_to(gcs: Gcs, depth: float) -> object:
+    """GUIDED position setpoint straight down to ``depth``; returns the settled sample."""
+    start = gcs.recv("LOCAL_POSITION_NED")
+    gcs.mav.set_position_target_local_ned_send(0, 1, 1, ml.MAV_FRAME_LOCAL_NED, POS_ONLY,
+                                               start.x, start.y, depth, 0, 0, 0, 0, 0, 0, 0, 0)
+    return settle_at(gcs, np.array([start.x, start.y, depth]), tol=0.01, timeout=40)
+
+
 def test_body_offset_frame_and_global_int(stack) -> None:
     s, gcs = stack(speedup=4.0)
     guided_armed(gcs)
@@ -58,10 +66,7 @@ def test_velocity_stream_timeout_holds_the_pose(stack) -> None:
     # lag), and holds where it stopped.
     s, gcs = stack(speedup=2.0)
     guided_armed(gcs)
-    start = gcs.recv("LOCAL_POSITION_NED")
-    gcs.mav.set_position_target_local_ned_send(0, 1, 1, ml.MAV_FRAME_LOCAL_NED, POS_ONLY,
-                                               start.x, start.y, 0.5, 0, 0, 0, 0, 0, 0, 0, 0)
-    settle_at(gcs, np.array([start.x, start.y, 0.5]), tol=0.01, timeout=40)
+    dive_to(gcs, 0.5)
     last = None
     t_end = time.monotonic() + 3.0
     while time.monotonic() < t_end:
@@ -188,10 +193,7 @@ def test_alt_hold_keeps_depth_while_the_pilot_drives(stack) -> None:
     # depth and attitude: the vehicle moves forward (> 0.3 m) with depth within 2 cm, level.
     s, gcs = stack(speedup=2.0)
     guided_armed(gcs)
-    start = gcs.recv("LOCAL_POSITION_NED")
-    gcs.mav.set_position_target_local_ned_send(0, 1, 1, ml.MAV_FRAME_LOCAL_NED, POS_ONLY,
-                                               start.x, start.y, 0.5, 0, 0, 0, 0, 0, 0, 0, 0)
-    at = settle_at(gcs, np.array([start.x, start.y, 0.5]), tol=0.01, timeout=40)
+    at = dive_to(gcs, 0.5)
     assert gcs.command(ml.MAV_CMD_DO_SET_MODE, 1, 2, 0).result == 0  # ALT_HOLD
     worst, moved = 0.0, 0.0
     end = time.monotonic() + 4.0
@@ -237,10 +239,7 @@ def test_stabilize_holds_attitude_and_turns_with_the_pilot(stack) -> None:
     # pilot's (stick neutral = no force), so the positively buoyant vehicle rises.
     s, gcs = stack(speedup=2.0)
     guided_armed(gcs)
-    start = gcs.recv("LOCAL_POSITION_NED")
-    gcs.mav.set_position_target_local_ned_send(0, 1, 1, ml.MAV_FRAME_LOCAL_NED, POS_ONLY,
-                                               start.x, start.y, 1.0, 0, 0, 0, 0, 0, 0, 0, 0)
-    settle_at(gcs, np.array([start.x, start.y, 1.0]), tol=0.01, timeout=40)
+    dive_to(gcs, 1.0)
     assert gcs.command(ml.MAV_CMD_DO_SET_MODE, 1, 0, 0).result == 0  # STABILIZE
     samples = []
     end = time.monotonic() + 5.0
