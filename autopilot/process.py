@@ -25,7 +25,7 @@ from autopilot.cli_common import (
     open_can,
     params_from_args,
 )
-from autopilot.core.geodesy import Origin
+from autopilot.core.mission import MissionError, check_item, check_mission
 from autopilot.core.reference import TRAJECTORIES
 from autopilot.core.thrust_curve import command_from_thrust, thrust_from_command
 from autopilot.links.can_node import CanNode, Received
@@ -39,6 +39,7 @@ from autopilot.links.dronecan.messages import (
 from autopilot.links.mavlink.endpoints import DEFAULT_URLS, EndpointError, Endpoints, TlogWriter
 from autopilot.links.mavlink.params import ParamService, default_user_file
 from autopilot.links.mavlink.server import MavlinkServer
+from autopilot.links.mission_file import MissionStore, default_store_file
 from autopilot.links.parm_file import ParamFileError
 from autopilot.vehicle.control_loop import CONTROLLERS
 from autopilot.vehicle.nav_input import BadNavigation, nav_sample
@@ -62,8 +63,6 @@ class AutopilotProcess:
         self.escs: dict[int, EscStatus] = {}
         self.log = log
         self.say = say
-        self.origin = Origin.from_degrees(params["NAV_ORIGIN_LAT"], params["NAV_ORIGIN_LON"],
-                                          params["NAV_ORIGIN_ALT"])
         self.node_id = int(params["CAN_NODE_AP"])
         self.nav_id = int(params["CAN_NODE_NAV"])
         self.esc_id = int(params["CAN_NODE_ESC"])
@@ -81,7 +80,7 @@ class AutopilotProcess:
             if r.source != self.nav_id:
                 return
             try:
-                sample = nav_sample(m, self.origin)
+                sample = nav_sample(m, self.vehicle.origin)
             except BadNavigation:
                 self.vehicle.reject_sample("non_finite")
                 return
@@ -177,6 +176,9 @@ def build_parser() -> ArgumentParser:
                     help="user parameter file: loaded over --params, written by PARAM_SET and "
                     "PREFLIGHT_STORAGE (default ~/.local/state/uuv-autopilot/params.parm; "
                     "'none' for no persistence)")
+    ap.add_argument("--mission-file", metavar="FILE",
+                    help="where the accepted mission is kept across restarts (default "
+                    "~/.local/state/uuv-autopilot/mission.json; 'none' for no persistence)")
     return ap
 
 
@@ -196,6 +198,23 @@ def main(argv: Sequence[str] | None = None) -> int:
               flush=True)
     params = service.params
     vehicle.set_params(params)
+    store = None if args.mission_file == "none" else MissionStore(
+        Path(args.mission_file) if args.mission_file else default_store_file())
+    if store is not None:
+        items, warning = store.load()
+        if warning:
+            print(f"{PROG}: warning: {warning}", flush=True)
+        try:
+            for item in items:
+                check_item(item)
+            check_mission(items)
+        except MissionError as exc:
+            print(f"{PROG}: warning: stored mission refused ({exc}): no mission", flush=True)
+            items = []
+        vehicle.load_mission(items)
+        if items:
+            print(f"{PROG}: mission of {len(items)} items restored from {store.path}",
+                  flush=True)
     server = None
     if not args.no_mavlink:
         try:
@@ -204,9 +223,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                                   int(params["SYSID_THISMAV"]), tlog=tlog)
         except (EndpointError, OSError) as exc:
             fail(PROG, str(exc))
-        origin = Origin.from_degrees(params["NAV_ORIGIN_LAT"], params["NAV_ORIGIN_LON"],
-                                     params["NAV_ORIGIN_ALT"])
-        server = MavlinkServer(endpoints, vehicle, service, origin, lambda: proc.escs,
+        server = MavlinkServer(endpoints, vehicle, service, lambda: proc.escs, store,
                                say=lambda m: print(f"{PROG}: {m}", flush=True))
     node = CanNode(bus, {int(params["CAN_NODE_AP"])}, fd=args.can_fd, listeners=listeners)
     if args.arm_on_start:

@@ -23,6 +23,13 @@ DATA = Path(__file__).parent / "data"
 BIN = Path(sys.executable).parent
 
 
+@pytest.fixture(autouse=True)
+def _private_state(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Processes started by a test keep their parameters and mission in the test's own
+    directory, never in the user's ~/.local/state (and never in another test's)."""
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
+
+
 @pytest.fixture(scope="session")
 def params() -> ParamSet:
     return ParamSet()
@@ -62,12 +69,14 @@ class Stack:
         self.procs = procs
         self.port = free_udp_port()
         self.param_file = tmp / "params.parm"
+        self.mission_file = tmp / "mission.json"
         self.ap: Proc | None = None
         self.sitl: Proc | None = None
 
     def start_autopilot(self, *extra: str) -> Proc:
         self.ap = Proc("uuv-autopilot", "--mavlink", f"udpin:127.0.0.1:{self.port}",
-                       "--param-file", str(self.param_file), "--log",
+                       "--param-file", str(self.param_file), "--mission-file",
+                       str(self.mission_file), "--log",
                        str(self.tmp / "ap.csv"), *extra)
         self.procs.append(self.ap)
         self.ap.wait_for("uuv-autopilot: node 10")

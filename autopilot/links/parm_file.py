@@ -11,6 +11,7 @@ import re
 from collections.abc import Iterable
 from pathlib import Path
 
+from autopilot.links.atomic_file import write_atomic
 from autopilot.vehicle.param_registry import REGISTRY, ParamError, ParamSet
 
 
@@ -77,11 +78,5 @@ def format_parm(params: ParamSet, names: Iterable[str] | None = None) -> str:
 def save_parm(path: str | os.PathLike[str], params: ParamSet, header: str = "",
               names: Iterable[str] | None = None) -> None:
     """Write parameters (all, or ``names``) atomically (temporary file, fsync, rename)."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
     body = "".join(f"# {h}\n" for h in header.splitlines()) + format_parm(params, names)
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(body)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    write_atomic(path, body)

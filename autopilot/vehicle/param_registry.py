@@ -30,6 +30,7 @@ GROUPS = {
     "REF": "reference model for setpoint steps (Fossen 2011, section 12.1.1)",
     "SURF": "SURFACE mode",
     "MAN": "pilot input (MANUAL_CONTROL) in MANUAL, STABILIZE, ALT_HOLD",
+    "MIS": "missions (AUTO): leg speed and acceleration, acceptance, heading, item 0",
 }
 # Groups the SITL alone uses: not served by the autopilot's MAVLink parameter protocol.
 SITL_GROUPS = frozenset({"SIM", "CUR", "ESC", "SITL"})
@@ -205,6 +206,18 @@ _DEFS: list[ParamDef] = [
     _p("MAN_GAIN", 0.5, 0.0, 1.0, "-", "fraction of thrust authority at full stick"),
     _p("MAN_YAW_RATE", 0.5, 0.0, 5.0, "rad/s", "yaw rate at full stick (heading-holding modes)"),
     _p("MAN_TIMEOUT", 0.5, 0.05, 10.0, "s", "pilot input older than this is zero"),
+    # --- missions (AUTO)
+    _p("MIS_SPEED", 0.5, 0.01, 3.0, "m/s", "cruise speed of mission legs (DO_CHANGE_SPEED "
+       "changes it for the mission)"),
+    _p("MIS_ACCEL", 0.2, 0.01, 5.0, "m/s^2", "peak acceleration of legs, also centripetal on "
+       "circles"),
+    _p("MIS_RADIUS", 0.3, 0.01, 100.0, "m", "acceptance radius of items that give none"),
+    _p("MIS_YAW_MODE", 0, 0, 1, "-", "heading on legs without a yaw of their own",
+       {0: "hold the heading", 1: "face along the track"}),
+    _p("MIS_ITEM0_HOME", 0, 0, 1, "-", "item 0 of a mission", {0: "an ordinary item (MAVLink, "
+       "PX4)", 1: "home, not flown (ArduPilot files)"}),
+    _p("MIS_MAX_DIST", 2000.0, 1.0, 1e6, "m", "items further than this from the origin are "
+       "refused at upload"),
 ]
 
 REGISTRY: dict[str, ParamDef] = {d.name: d for d in _DEFS}

@@ -13,7 +13,8 @@ every closed-loop mode; what differs per mode is the reference it tracks:
   the test aid ``--trajectory`` and no setpoint yet, GUIDED flies that trajectory.
 * SURFACE: ascent at SURF_SPEED holding x, y and attitude; thrust off once shallower than
   SURF_DEPTH (the vehicle is positively buoyant and floats).
-* AUTO: missions (not implemented yet: refused).
+* AUTO: the loaded mission (``mission_runner.py``); refused without one. Leaving AUTO or
+  disarming pauses it; coming back resumes at the current item.
 
 Health (navigation stale, ESC status lost) is judged on the wall clock by ``check_health``
 and reported as events; mode changes and arming that need it are refused with the reason.
@@ -26,12 +27,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from autopilot.core import mission as mi
 from autopilot.core.allocation import thrust_authority
+from autopilot.core.geodesy import Origin
 from autopilot.core.model import J, Vec
 from autopilot.core.reference import Reference, ReferenceFn, trajectory
 from autopilot.core.reference_model import ReferenceModel
 from autopilot.vehicle import config
 from autopilot.vehicle.control_loop import ControlLoop, ControlOutput
+from autopilot.vehicle.mission_runner import MissionRunner, Settings
 from autopilot.vehicle.modes import CLOSED_LOOP, IMPLEMENTED, RTL, Mode
 from autopilot.vehicle.nav_input import NavSample
 from autopilot.vehicle.param_registry import ParamSet
@@ -100,6 +104,8 @@ class Vehicle:
         self._traj_t0 = 0.0
         self._need_reset = True
         self._surfaced = False
+        self.origin = self._origin(params)
+        self.mission = MissionRunner(Settings.from_params(params), self.origin, self._set_home)
         self._apply_params(params)
 
     # -- parameters -------------------------------------------------------------------------
@@ -113,6 +119,34 @@ class Vehicle:
         self.man_yaw_rate = p["MAN_YAW_RATE"]
         self.man_timeout = p["MAN_TIMEOUT"]
         self.authority = thrust_authority(config.thruster_geometry(p))
+        self.origin = self._origin(p)
+        self.mission.origin = self.origin
+        self.mission.settings = Settings.from_params(p)
+
+    @staticmethod
+    def _origin(p: ParamSet) -> Origin:
+        return Origin.from_degrees(p["NAV_ORIGIN_LAT"], p["NAV_ORIGIN_LON"], p["NAV_ORIGIN_ALT"])
+
+    def _set_home(self, home: Vec) -> None:
+        self.home_ned = np.array(home, dtype=float)
+        self.events.append(f"home set to ({home[0]:.2f}, {home[1]:.2f}, {home[2]:.2f}) m")
+
+    # -- missions ---------------------------------------------------------------------------
+    def load_mission(self, items: list[mi.MissionItem]) -> None:
+        """A new mission, checked; in AUTO it starts from its first item at the next step."""
+        self.mission.load(items)
+        if self.mode == Mode.AUTO:
+            self._need_reset = True
+
+    def start_mission(self, first: int | None = None) -> str | None:
+        """MISSION_START: AUTO from ``first`` (or the current item)."""
+        if not self.mission.items:
+            return "no mission loaded"
+        if first is not None:
+            why = self.mission.set_current(first, reset_jumps=True)
+            if why is not None:
+                return why
+        return self.set_mode(Mode.AUTO)
 
     def set_params(self, params: ParamSet) -> None:
         """Parameters changed (PARAM_SET): effective at the next control step."""
@@ -127,7 +161,7 @@ class Vehicle:
             return "navigation not healthy"
         if not self.health.escs_ok:
             return "not all ESCs reporting"
-        if self.mode == Mode.AUTO:
+        if self.mode == Mode.AUTO and not self.mission.items:
             return "no mission loaded"
         return None
 
@@ -146,6 +180,7 @@ class Vehicle:
     def disarm(self, reason: str = "") -> None:
         if self.armed:
             self.armed = False
+            self.mission.pause()
             self.events.append("disarmed" + (f": {reason}" if reason else ""))
 
     def set_mode(self, mode: Mode | str) -> str | None:
@@ -155,12 +190,14 @@ class Vehicle:
         assert isinstance(mode, Mode)
         if mode not in IMPLEMENTED:
             return f"{mode.name} is not implemented"
-        if mode == Mode.AUTO:
+        if mode == Mode.AUTO and not self.mission.items:
             return "no mission loaded"
         if mode in CLOSED_LOOP and not self.health.nav_ok:
             return f"{mode.name} needs a healthy navigation source"
         if mode != self.mode:
             self.events.append(f"mode {mode.name}")
+        if mode != Mode.AUTO or self.mode != Mode.AUTO:
+            self.mission.pause()  # leaving AUTO pauses; entering restarts the current item
         self.mode = mode
         self._need_reset = True
         self._surfaced = False
@@ -277,7 +314,13 @@ class Vehicle:
                 return None
         elif self.mode == Mode.GUIDED:
             ref = self._guided_reference(s, dt)
-        else:  # POSHOLD (AUTO is refused until missions exist)
+        elif self.mode == Mode.AUTO:
+            ref = self.mission.step(s.t, eta)
+            if self.mission.thrust_off:  # NAV_LAND done: floating at the surface
+                self.last_output, self.last_ref = None, ref
+                self.last_thrust = np.zeros(N_THRUSTERS)
+                return None
+        else:  # POSHOLD
             ref = self.refmodel.step(self._target, dt)
         out = self.loop.step_ref(s.t, eta, nu, ref, override or None)
         self.last_output, self.last_ref = out, ref
@@ -350,5 +393,5 @@ class Vehicle:
             self.events.append(f"navigation sample rejected: {why.replace('_', ' ')}")
 
     def take_events(self) -> list[str]:
-        ev, self.events = self.events, []
+        ev, self.events = self.events + self.mission.take_events(), []
         return ev

@@ -82,16 +82,21 @@ class ParamService:
 
     def set(self, name: str, value: float) -> str | None:
         """Apply a PARAM_SET; returns the reason when refused."""
-        if name not in self.index:
-            return f"unknown parameter {name!r}" if name in REGISTRY or len(name) <= 16 \
-                else f"parameter name {name[:16]!r}... is longer than 16 characters"
-        if not math.isfinite(value):
-            return f"{name}: value {value} is not a finite number"
+        return self.set_many({name: value})
+
+    def set_many(self, values: dict[str, float]) -> str | None:
+        """Set several parameters together (all or none); returns the reason when refused."""
         new = self.params.copy()
-        try:
-            new.set(name, value)
-        except ParamError as exc:
-            return str(exc)
+        for name, value in values.items():
+            if name not in self.index:
+                return f"unknown parameter {name!r}" if name in REGISTRY or len(name) <= 16 \
+                    else f"parameter name {name[:16]!r}... is longer than 16 characters"
+            if not math.isfinite(value):
+                return f"{name}: value {value} is not a finite number"
+            try:
+                new.set(name, value)
+            except ParamError as exc:
+                return str(exc)
         self.params = new
         self.on_change(new)
         self.save()

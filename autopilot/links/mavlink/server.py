@@ -22,7 +22,9 @@ from autopilot.core.model import J, rotation_matrix
 from autopilot.links.mavlink.endpoints import Endpoints
 from autopilot.links.mavlink.endpoints import Origin as Sender
 from autopilot.links.mavlink.endpoints import mavlink as m
+from autopilot.links.mavlink.mission_protocol import MissionProtocol
 from autopilot.links.mavlink.params import ParamService, decode_id
+from autopilot.links.mission_file import MissionStore
 from autopilot.vehicle.modes import (
     CLOSED_LOOP,
     Mode,
@@ -38,6 +40,7 @@ CAPABILITIES = (m.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | m.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
                 | m.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
                 | m.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                | m.MAV_PROTOCOL_CAPABILITY_MISSION_INT
                 | m.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE)
 SENSORS = (m.MAV_SYS_STATUS_SENSOR_3D_GYRO | m.MAV_SYS_STATUS_SENSOR_3D_ACCEL
            | m.MAV_SYS_STATUS_SENSOR_3D_MAG | m.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
@@ -72,12 +75,11 @@ AXES = ("x", "y", "z", "phi", "theta", "psi")
 
 class MavlinkServer:
     def __init__(self, endpoints: Endpoints, vehicle: Vehicle, params: ParamService,
-                 origin: Origin, esc_status: Callable[[], dict[int, Any]],
+                 esc_status: Callable[[], dict[int, Any]], store: MissionStore | None = None,
                  say: Callable[[str], None] = print) -> None:
         self.ep = endpoints
         self.vehicle = vehicle
         self.params = params
-        self.origin = origin
         self.esc_status = esc_status
         self.say = say
         self.sysid = int(params.params["SYSID_THISMAV"])
@@ -105,9 +107,14 @@ class MavlinkServer:
             "SET_POSITION_TARGET_GLOBAL_INT": self._on_position_target_global,
             "SET_ATTITUDE_TARGET": self._on_attitude_target,
             "MANUAL_CONTROL": self._on_manual_control,
-            "MISSION_REQUEST_LIST": self._on_mission_request_list,
-            "MISSION_COUNT": self._on_mission_count,
+            "SET_GPS_GLOBAL_ORIGIN": self._on_set_gps_global_origin,
         }
+        self.missions = MissionProtocol(endpoints, vehicle, store, self.statustext)
+        self._handlers.update(self.missions.handlers)
+
+    @property
+    def origin(self) -> Origin:
+        return self.vehicle.origin
 
     # -- time -------------------------------------------------------------------------------
     def vehicle_time(self) -> float:
@@ -139,6 +146,8 @@ class MavlinkServer:
         """STATUSTEXT; longer than 50 characters: MAVLink 2 chunks (same id, chunk_seq)."""
         raw = text.encode("ascii", "replace")[:200]
         chunks = [raw[i:i + 50] for i in range(0, len(raw), 50)] or [b""]
+        if len(chunks) > 1 and len(chunks[-1]) == 50:
+            chunks.append(b"")  # a final short chunk tells the receiver the text is complete
         text_id = 0
         if len(chunks) > 1:
             self._text_id = self._text_id % 65535 + 1
@@ -220,8 +229,10 @@ class MavlinkServer:
             return (ok, None) if why is None else (denied, f"RTL: {why}")
         if cmd == m.MAV_CMD_DO_REPOSITION:
             return self._reposition(p)
-        if cmd in (m.MAV_CMD_MISSION_START, m.MAV_CMD_DO_SET_MISSION_CURRENT):
-            return denied, "Mission: no mission loaded"
+        if cmd == m.MAV_CMD_MISSION_START:
+            return self.missions.start(p[0])
+        if cmd == m.MAV_CMD_DO_SET_MISSION_CURRENT:
+            return self.missions.set_current(p[0], p[1])
         if cmd == m.MAV_CMD_REQUEST_MESSAGE:
             return self._request_message(int(p[0]), sender)
         if cmd == m.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
@@ -327,19 +338,21 @@ class MavlinkServer:
             self.ep.reply(sender, m.MAVLink_timesync_message(int(self.vehicle_time() * 1e9),
                                                              msg.ts1))
 
-    def _on_mission_request_list(self, msg: Any, sender: Sender) -> None:
-        # missions come with their own issue; until then every list is empty, so ground
-        # stations complete their connect sequence
-        self.ep.reply(sender, m.MAVLink_mission_count_message(
-            msg.get_srcSystem(), msg.get_srcComponent(), 0,
-            getattr(msg, "mission_type", 0)))
-
-    def _on_mission_count(self, msg: Any, sender: Sender) -> None:
-        self.ep.reply(sender, m.MAVLink_mission_ack_message(
-            msg.get_srcSystem(), msg.get_srcComponent(), m.MAV_MISSION_UNSUPPORTED,
-            getattr(msg, "mission_type", 0)))
-        self.statustext("Mission upload: missions are not supported yet",
-                        m.MAV_SEVERITY_WARNING, sender)
+    def _on_set_gps_global_origin(self, msg: Any, sender: Sender) -> None:
+        """The local NED origin (degE7, mm): stored as NAV_ORIGIN_*; refused while armed."""
+        if self.vehicle.armed:
+            self.statustext("SET_GPS_GLOBAL_ORIGIN refused: disarm first (the local frame "
+                            "would jump)", m.MAV_SEVERITY_WARNING, sender)
+            return
+        values = {"NAV_ORIGIN_LAT": msg.latitude * 1e-7, "NAV_ORIGIN_LON": msg.longitude * 1e-7,
+                  "NAV_ORIGIN_ALT": msg.altitude * 1e-3}
+        why = self.params.set_many(values)
+        if why is not None:
+            self.statustext(f"SET_GPS_GLOBAL_ORIGIN refused: {why}", m.MAV_SEVERITY_WARNING,
+                            sender)
+            return
+        self.ep.broadcast(self._gps_global_origin())
+        self.ep.broadcast(self._home_position())
 
     # -- setpoints --------------------------------------------------------------------------
     def _setpoint_time(self, time_boot_ms: int) -> float:
@@ -460,6 +473,7 @@ class MavlinkServer:
                         self.say(f"telemetry {name} not sent: {exc}")
                 for msg in msgs:
                     self.ep.broadcast(msg)
+        self.missions.service(wall)
         if wall >= self._param_next:
             for name in self.params.next_batch():
                 self.ep.broadcast(self.params.value_msg(name))
