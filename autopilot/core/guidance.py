@@ -1,7 +1,7 @@
 """Mission guidance: each leg as a time-parameterised reference eta_d(t), eta_d'(t), eta_d''(t).
 
 Every segment starts and ends at rest, and its path parameter follows a smooth rest-to-rest
-profile whose acceleration is continuous (a raised-cosine ramp, jerk bounded by pi A^2 / V).
+profile whose acceleration is continuous (a raised-cosine ramp, jerk bounded by pi A^2 / (2 V)).
 Segments are joined end to start, so the reference the ANTSMC sees is continuous in pose,
 velocity and acceleration across waypoints: no reference step and no thrust spike there.
 
