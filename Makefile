@@ -25,7 +25,7 @@ demo: $(STAMP)
 	$(BIN)/uuv-stack --speedup 0 --duration 100 --arm-on-start --trajectory paper-helix \
 		--log-dir $(OUT)/stack
 	$(BIN)/uuv-plot $(OUT)/stack/sitl.csv $(OUT)/stack/autopilot.csv --metrics --out $(OUT)/plots
-	$(BIN)/python -m tools.demo_gcs --stack
+	$(BIN)/python -m tools.demo_gcs --out $(OUT)/mission
 	$(BIN)/python -m tools.compare --seeds 1 2 3 --markdown $(OUT)/compare.md
 
 test: $(STAMP)

@@ -41,9 +41,9 @@ def test_identity_heartbeat_and_version(stack) -> None:
         for bit in (ml.MAV_PROTOCOL_CAPABILITY_COMMAND_INT, ml.MAV_PROTOCOL_CAPABILITY_MAVLINK2,
                     ml.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED,
                     ml.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET,
-                    ml.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE):
+                    ml.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE,
+                    ml.MAV_PROTOCOL_CAPABILITY_MISSION_INT):
             assert caps & bit
-        assert not caps & ml.MAV_PROTOCOL_CAPABILITY_MISSION_INT  # not implemented yet
     # TIMESYNC: answered with our ts1 echoed
     gcs.mav.timesync_send(0, 123456789)
     ts = gcs.recv("TIMESYNC", cond=lambda m: m.ts1 == 123456789)

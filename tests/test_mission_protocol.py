@@ -274,3 +274,26 @@ def test_mavproxy_wp_load_and_list(stack, tmp_path: Path) -> None:
     c = client(s.port)
     assert same(c.download(), load_mission_file(HELIX))
     c.close()
+
+
+def test_set_gps_global_origin_moves_the_local_frame(stack) -> None:
+    s, gcs = stack(sitl=False)
+    # 0.001 deg north of the default origin (25.6514, -100.2895), 2 m above sea level
+    gcs.mav.set_gps_global_origin_send(1, 256524000, -1002895000, 2000, 0)
+    org = gcs.recv("GPS_GLOBAL_ORIGIN", 5, cond=lambda m: m.latitude == 256524000)
+    assert (org.longitude, org.altitude) == (-1002895000, 2000)
+    home = gcs.recv("HOME_POSITION", 10, cond=lambda m: m.latitude == 256524000)
+    assert home.altitude == 2000  # home at the origin, on the surface
+    gcs.mav.param_request_read_send(1, 1, b"NAV_ORIGIN_LAT", -1)
+    p = gcs.recv("PARAM_VALUE", 5, cond=lambda m: m.param_id == "NAV_ORIGIN_LAT")
+    assert p.param_value == pytest.approx(25.6524, abs=1e-5)  # stored (and saved) as a param
+    assert "NAV_ORIGIN_LAT" in s.param_file.read_text()
+    # an item 0.001 deg (111 m) north of the old origin is at x = 0 in the new frame: a
+    # waypoint 2000 m south of it is refused by MIS_MAX_DIST against the new origin
+    c = client(s.port)
+    far = MissionItem(0, mi.FRAME_GLOBAL_RELATIVE_ALT_INT, mi.NAV_WAYPOINT, 0, 1, 0, 0, 0, 0,
+                      256524000 - 181000, -1002895000, -1.0)
+    with pytest.raises(TransferError, match="INVALID_PARAM5_X"):
+        c.upload([far])
+    gcs.wait_text("NAV_WAYPOINT is 2.01 km from the origin")  # 0.0181 deg x 111 km/deg
+    c.close()

@@ -30,6 +30,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help=".parm files of the run (model for Fig. 3, thrust limit for Fig. 7)")
     ap.add_argument("--metrics", action="store_true", help="also print the metrics table")
     ap.add_argument("--no-figures", action="store_true", help="only --metrics")
+    ap.add_argument("--armed", action="store_true",
+                    help="only the rows where the controller was tracking a reference (a "
+                    "ground-station flight: not the time before arming or after disarming)")
     args = ap.parse_args(argv)
     try:
         params = load_parm_files(args.params)
@@ -46,8 +49,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         except (OSError, UnicodeDecodeError) as exc:
             fail(PROG, f"{path}: cannot read log ({exc})")
     log = logs[0] if len(logs) == 1 else merge_logs(logs)
+    if args.armed and "x_d" in log:
+        active = np.isfinite(log["x_d"])
+        log = {k: v[active] for k, v in log.items()}
     if log["t"].size == 0:
-        fail(PROG, "the logs have no time stamps in common")
+        fail(PROG, "the logs have no rows in common" + (" while armed" if args.armed else ""))
     model = config.vehicle_model(params)
     if args.metrics:
         from sitl.sim_cli import format_metrics

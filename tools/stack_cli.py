@@ -43,6 +43,12 @@ def build_parser() -> ArgumentParser:
                     help="test aid: arm at the first navigation sample")
     ap.add_argument("--log-dir", metavar="DIR",
                     help="write sitl.csv, autopilot.csv and can.log into DIR")
+    ap.add_argument("--state-dir", metavar="DIR",
+                    help="the autopilot keeps its parameters and mission in DIR (default: "
+                    "~/.local/state/uuv-autopilot)")
+    ap.add_argument("--mavlink", action="append", metavar="URL",
+                    help="MAVLink endpoint of the autopilot (repeatable; default udpout "
+                    "127.0.0.1:14550 and :14540)")
     ap.add_argument("--can-interface", metavar="NAME")
     ap.add_argument("--can-channel", metavar="CHANNEL")
     ap.add_argument("--can-fd", action="store_true")
@@ -72,6 +78,12 @@ def commands(args: argparse.Namespace) -> tuple[list[str], list[str]]:
           "--trajectory", args.trajectory, *common]
     if args.arm_on_start:
         ap.append("--arm-on-start")
+    if args.state_dir:
+        state = Path(args.state_dir)
+        ap += ["--param-file", str(state / "params.parm"),
+               "--mission-file", str(state / "mission.json")]
+    for url in args.mavlink or []:
+        ap += ["--mavlink", url]
     if args.log_dir:
         d = Path(args.log_dir)
         sitl += ["--log", str(d / "sitl.csv"), "--can-log", str(d / "can.log")]
