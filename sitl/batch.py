@@ -48,11 +48,24 @@ def current_noise(seeds: Sequence[int], n: int, sigma: float) -> Arr:
     return np.stack([sigma * np.random.default_rng(s).standard_normal(n) for s in seeds])
 
 
+def batch_refusal(params: ParamSet) -> str | None:
+    """Why the batch cannot run these parameters (it implements the paper's law and mixer)."""
+    if params["SIM_INTEG"] != 0:
+        return "batch runs use forward Euler (SIM_INTEG 0)"
+    extras = [n for n in ("THR_ALLOC", "ASMC_ADAPT", "ASMC_DOB_W") if params[n] != 0]
+    if extras:
+        return (f"batch runs implement the printed law and mixer; {', '.join(extras)} "
+                "(saturation-aware options) run in single runs (uuv-sim, "
+                "python -m tools.saturation_study)")
+    return None
+
+
 def simulate_batch(params: ParamSet, seeds: Sequence[int], duration: float,
                    scenario: str = "paper-helix",
                    progress: Callable[[int], None] | None = None) -> BatchResult:
-    if params["SIM_INTEG"] != 0:
-        raise ValueError("batch runs use forward Euler (SIM_INTEG 0)")
+    why = batch_refusal(params)
+    if why is not None:
+        raise ValueError(why)
     dt = params["SIM_DT"]
     n = int(round(duration / dt))
     N = len(seeds)

@@ -136,13 +136,16 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def run_batch(args: argparse.Namespace, params: ParamSet) -> int:
-    from sitl.batch import simulate_batch_parallel
+    from sitl.batch import batch_refusal, simulate_batch_parallel
     from sitl.campaign_report import distribution_plot, summary, write_runs_csv
 
     if args.runs < 1:
         fail(PROG, f"--runs must be at least 1, got {args.runs}")
     if args.controller != "antsmc" or args.integrator == "rk4" or params["SIM_INTEG"] != 0:
         fail(PROG, "--runs supports the ANTSMC with forward Euler (the paper's settings)")
+    why = batch_refusal(params)
+    if why is not None:
+        fail(PROG, f"--runs: {why}")
     if args.log or args.plots:
         fail(PROG, "--log and --plots are for single runs; --runs writes --runs-csv")
     first = int(params["SIM_SEED"])

@@ -36,7 +36,7 @@ import numpy as np
 
 from autopilot.cli_common import ArgumentParser, fail
 from autopilot.vehicle.param_registry import ParamError, ParamSet
-from sitl.batch import BatchResult, simulate_batch_parallel
+from sitl.batch import BatchResult, batch_refusal, simulate_batch_parallel
 from sitl.campaign_report import distribution_plot, per_run_rows, summary
 
 PROG = "uuv-campaign"
@@ -163,6 +163,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         spec = load_campaign(args.file)
         todo = cases(spec)
+        for case in todo:
+            why = batch_refusal(ParamSet(case))
+            if why is not None:
+                raise ValueError(f"case {case}: {why}")
     except (ValueError, ParamError, TypeError) as exc:
         fail(PROG, str(exc))
     duration = float(spec.get("duration", 100.0))

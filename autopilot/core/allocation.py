@@ -77,3 +77,54 @@ def mix(geom: ThrusterGeometry, tau: Vec) -> MixerOutput:
 def thrust_authority(geom: ThrusterGeometry) -> Vec:
     """Largest pure force/moment per axis: thrust_max times the row sums of |B| (ERRATA 12)."""
     return geom.thrust_max * np.abs(geom.B).sum(axis=1)
+
+
+# Priority groups of the saturation-aware allocation: roll and pitch first (a UUV that loses
+# its attitude loses everything), then depth and heading, then horizontal position.
+PRIORITY: tuple[tuple[int, ...], ...] = ((3, 4), (2, 5), (0, 1))
+
+
+def _largest_step(a: Vec, b: Vec, lim: float) -> float:
+    """The largest lam in [0, 1] with |a + lam b| <= lim elementwise (a itself feasible)."""
+    lam = 1.0
+    for ai, bi in zip(a, b, strict=True):
+        room = (lim - ai) if bi > 0.0 else (-lim - ai)  # signed distance to the bound ahead
+        if bi != 0.0 and abs(room) < lam * abs(bi):  # (compared, never divided by a tiny bi)
+            lam = abs(room) / abs(bi)
+    return max(lam, 0.0)
+
+
+def mix_prioritised(geom: ThrusterGeometry, tau: Vec,
+                    priority: tuple[tuple[int, ...], ...] = PRIORITY) -> MixerOutput:
+    """Saturation-aware allocation: when B^-1 tau exceeds a thruster's limit, meet tau by
+    priority instead of clipping each thruster (which turns the wrench in a direction nobody
+    asked for, typically a roll or pitch moment).
+
+    A feasible tau is met exactly. Otherwise the groups are added in order: each group's part
+    of tau is scaled by the largest factor that keeps every thruster within its limit (the
+    group's direction is kept), and if it had to be scaled, each of its axes then gets what
+    room is left, one after the other. So a group is met exactly whenever it is feasible on
+    top of the groups before it, and a lower group never takes authority from a higher one.
+    Every thrust is within +-thrust_max by construction (the final clip only removes rounding).
+    """
+    lim = geom.thrust_max
+    T_unsat = geom.B_inv @ tau
+    if np.abs(T_unsat).max() <= lim:
+        return MixerOutput(T_unsat, np.zeros(6, dtype=bool), T_unsat)
+    T = np.zeros(6)
+    for group in priority:
+        idx = list(group)
+        part = np.zeros(6)
+        part[idx] = tau[idx]
+        dT = geom.B_inv @ part
+        lam = _largest_step(T, dT, lim)
+        T = T + lam * dT
+        if lam < 1.0:
+            for i in idx:
+                rest = (1.0 - lam) * tau[i] * geom.B_inv[:, i]
+                T = T + _largest_step(T, rest, lim) * rest
+    T = np.clip(T, -lim, lim)
+    return MixerOutput(T, np.abs(T) >= lim * (1.0 - 1e-12), T_unsat)
+
+
+ALLOCATORS = {0: mix, 1: mix_prioritised}

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from autopilot.core.angles import wrap_to_pi
 from autopilot.core.model import J, Vec, VehicleModel
@@ -27,6 +28,8 @@ class AntsmcGains:
     mu: Vec  # sliding-loss threshold (28), > 0
     K_min: Vec  # lower gain bound (28), > 0
     K1_0: Vec  # initial adaptive gain (ERRATA 10)
+    saturation_aware: bool = False  # adaptation frozen on axes whose tau was not met
+    leak: float = 0.0  # 1/s: sigma-modification, K1 pulled back toward K1_0
 
 
 def sig(x: Vec, a: Vec | float) -> Vec:
@@ -66,6 +69,28 @@ def K1_rate(gains: AntsmcGains, K1: Vec, s: Vec) -> Vec:
     """Adaptation law (28), the second branch as printed (ERRATA 9)."""
     above = K1 > gains.K_min
     return np.where(above, gains.k_alpha * np.sign(np.abs(s) - gains.mu), gains.K_min)
+
+
+def K1_rate_saturation_aware(gains: AntsmcGains, K1: Vec, s: Vec, unmet: NDArray[np.bool_]
+                             ) -> Vec:
+    """Law (28) made aware of the actuators: on an axis whose tau the thrusters could not
+    deliver (``unmet``), K1 may fall but not rise; and a leak -sigma (K1 - K1_0) pulls it back.
+
+    Why: (28) raises K1 whenever |s| > mu. While a thruster is saturated, a larger K1 cannot
+    shrink s (the extra force is never produced), so K1 only winds up, and once the current
+    eases the wound-up gain drives chattering and overshoot. Freezing the integration while
+    the actuator is saturated is conditional integration, the classical anti-windup for any
+    integrating law (Astrom and Hagglund, Advanced PID Control, 2006, section 3.5), here for
+    the adaptive gain; the leak is Ioannou's sigma-modification (Ioannou and Kokotovic 1984;
+    Ioannou and Sun, Robust Adaptive Control, 1996, section 8.5.2), which keeps an adaptive
+    gain bounded under disturbances that exceed what the design assumed: with V = s^2 / 2 +
+    (K1 - K1*)^2 / (2 k), the leak adds -sigma (K1 - K1*)(K1 - K1_0) <= -sigma/2 (K1 - K1*)^2 +
+    sigma/2 (K1* - K1_0)^2 to V', so K1 stays in a ball around K1* instead of drifting. Where
+    the thrusters deliver tau and sigma = 0 the law is (28) unchanged.
+    """
+    rate = K1_rate(gains, K1, s)
+    rate = np.where(unmet & (rate > 0.0), 0.0, rate)
+    return rate - gains.leak * (K1 - gains.K1_0)
 
 
 class Antsmc:
@@ -118,3 +143,9 @@ class Antsmc:
         self.K1_k = self.K1
         self._rate = K1_rate(self.gains, self.K1, s)
         return tau
+
+    def actuated(self, unmet: NDArray[np.bool_]) -> None:
+        """What the allocation could not deliver of the last tau, per axis: with the
+        saturation-aware law, K1 does not rise on those axes over the coming interval."""
+        if self.gains.saturation_aware and self._rate is not None:
+            self._rate = K1_rate_saturation_aware(self.gains, self.K1, self.s, unmet)

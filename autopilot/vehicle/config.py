@@ -52,6 +52,7 @@ def antsmc_gains(p: ParamSet) -> AntsmcGains:
     return AntsmcGains(
         alpha=a("ASMC_ALPHA"), beta=a("ASMC_BETA"), K2=a("ASMC_K2"), k_alpha=a("ASMC_KA"),
         mu=a("ASMC_MU"), K_min=a("ASMC_KMIN"), K1_0=a("ASMC_K10"),
+        saturation_aware=p["ASMC_ADAPT"] == 1, leak=p["ASMC_LEAK"],
     )
 
 

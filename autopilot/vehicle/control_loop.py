@@ -12,8 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from autopilot.core.allocation import ThrusterGeometry, mix
+from autopilot.core.allocation import ALLOCATORS, ThrusterGeometry
 from autopilot.core.antsmc import Antsmc
+from autopilot.core.disturbance_observer import DisturbanceObserver
 from autopilot.core.model import Vec, VehicleModel
 from autopilot.core.pid import ComputedTorquePid
 from autopilot.core.reference import Reference, ReferenceFn, trajectory
@@ -55,12 +56,18 @@ class ControlLoop:
         self.trajectory_name = trajectory_name
         self._params = params
         self.fast = fast
-        self._mixer = ScalarMixer(self.geom) if fast else None
+        self.allocator = int(params["THR_ALLOC"])
+        self._mixer = ScalarMixer(self.geom) if fast and self.allocator == 0 else None
         self.ctrl = make_controller(controller, self.model, params, fast)
+        self.dob = self._observer(params)
         self.t0 = 0.0
         self._ref: ReferenceFn | None = None
         self._t_last: float | None = None
         self._saturated = False
+
+    def _observer(self, params: ParamSet) -> DisturbanceObserver | None:
+        w = params["ASMC_DOB_W"]
+        return DisturbanceObserver(self.model, w) if w > 0 else None
 
     @property
     def started(self) -> bool:
@@ -68,12 +75,13 @@ class ControlLoop:
 
     def mix(self, tau: Vec) -> tuple[Vec, NDArray[np.bool_]]:
         """The mixer alone (MANUAL: pilot forces straight to the thrusters)."""
-        mixed = mix(self.geom, tau)
+        mixed = ALLOCATORS[self.allocator](self.geom, tau)
         return mixed.thrust, mixed.saturated
 
     def start(self, t0: float, eta0: Vec) -> None:
         """Begin tracking at time t0 from pose eta0 (fresh controller state)."""
         self.ctrl = make_controller(self.controller_name, self.model, self._params, self.fast)
+        self.dob = self._observer(self._params)
         self.t0 = t0
         self._ref = trajectory(self.trajectory_name, np.array(eta0, dtype=float))
         self._t_last = None
@@ -84,8 +92,15 @@ class ControlLoop:
         self._params = params
         self.model = config.vehicle_model(params)
         self.geom = config.thruster_geometry(params)
-        if self._mixer is not None:
-            self._mixer = ScalarMixer(self.geom)
+        self.allocator = int(params["THR_ALLOC"])
+        self._mixer = ScalarMixer(self.geom) if self.fast and self.allocator == 0 else None
+        w = params["ASMC_DOB_W"]
+        if w <= 0:
+            self.dob = None
+        elif self.dob is None:
+            self.dob = self._observer(params)
+        else:
+            self.dob.model, self.dob.lam = self.model, w
         if isinstance(self.ctrl, Antsmc):
             self.ctrl.set_model(self.model, config.antsmc_gains(params))
         else:
@@ -105,6 +120,8 @@ class ControlLoop:
         dt = 0.0 if self._t_last is None else t - self._t_last
         self._t_last = t
         tau = self.ctrl.update(eta, nu, ref, dt, self._saturated)
+        if self.dob is not None:  # the estimated current force, fed forward
+            tau = tau - self.dob.estimate(nu, dt)
         finite = bool(np.isfinite(tau).all())
         if not finite:
             tau = np.zeros(6)
@@ -116,7 +133,13 @@ class ControlLoop:
             T, sat = self._mixer.mix(tau.tolist())
             thrust, saturated = np.array(T), np.array(sat)
         else:
-            mixed = mix(self.geom, tau)
+            mixed = ALLOCATORS[self.allocator](self.geom, tau)
             thrust, saturated = mixed.thrust, mixed.saturated
         self._saturated = bool(saturated.any())
+        if self._saturated and isinstance(self.ctrl, Antsmc) and self.ctrl.gains.saturation_aware:
+            # per axis: what of tau the thrusters could not deliver
+            unmet = np.abs(self.geom.B @ thrust - tau) > 1e-9 * (1.0 + np.abs(tau))
+            self.ctrl.actuated(unmet)
+        if self.dob is not None:
+            self.dob.applied(eta, nu, self.geom.B @ thrust)
         return ControlOutput(thrust, saturated, tau, ref, self.ctrl.K1_k, self.ctrl.s, finite)

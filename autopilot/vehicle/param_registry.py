@@ -129,6 +129,8 @@ _DEFS: list[ParamDef] = [
     _p("THR_RHZ", 0.0175, 0.0, 10.0, "m", "horizontal thruster lever arm r_hz"),
     _p("THR_RVY", 0.2384, 0.0, 10.0, "m", "vertical thruster lever arm r_vy"),
     _p("THR_MAX", 35.0, 0.1, 1000.0, "N", "thrust limit of every thruster, |T_i| <= THR_MAX"),
+    _p("THR_ALLOC", 0, 0, 1, "-", "allocation when a thrust exceeds THR_MAX", {
+        0: "clip each thruster (the paper)", 1: "by priority: roll/pitch, depth/heading, x/y"}),
     # --- ANTSMC, section 4.1 (ERRATA 14)
     *_axes("ASMC_ALPHA", (1.8, 1.8, 1.8, 1.0, 1.0, 1.0), 1e-3, 100.0, "s^beta",
            "sliding surface gain alpha, eq. (24)"),
@@ -144,6 +146,12 @@ _DEFS: list[ParamDef] = [
            "adaptive gain lower bound K_min, eq. (28)"),
     *_axes("ASMC_K10", (1.4, 0.01, 0.01, 6.0, 1.2, 7.0), 0.0, 1000.0, "-",
            "initial adaptive gain K1(0) (ERRATA 10)"),
+    _p("ASMC_ADAPT", 0, 0, 1, "-", "adaptation law of K1", {
+        0: "eq. (28) as printed", 1: "saturation-aware: frozen while tau is not met, leak"}),
+    _p("ASMC_LEAK", 0.05, 0.0, 10.0, "1/s", "leak of K1 toward ASMC_K10 (saturation-aware "
+       "law only)"),
+    _p("ASMC_DOB_W", 0.0, 0.0, 100.0, "rad/s", "disturbance observer bandwidth: estimated "
+       "current force fed forward (0: off, the paper)"),
     # --- PID baseline: closed-loop poles at -w triple, Kd = 3w, Kp = 3w^2, Ki = w^3
     #     (w = 1 rad/s for position, 2 rad/s for attitude)
     *_axes("PID_KP", (3.0, 3.0, 3.0, 12.0, 12.0, 12.0), 0.0, 1e4, "1/s^2",

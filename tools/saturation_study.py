@@ -1,0 +1,143 @@
+"""Beyond the paper: the printed ANTSMC, the saturation-aware variants and the PID baseline on
+the paper's scenario, currents off and the paper's currents over many seeds, side by side.
+
+    python -m tools.saturation_study --seeds 1-20 [--markdown out/saturation.md]
+
+Columns per controller: median and p90 position RMSE after 20 s, seeds under 5 cm, median
+chattering index, saturation fraction and mean squared thrust; and the physical limit
+(``sitl.physical_limit``): the median share of steps after 20 s where no thrusts could have
+held the reference against the current, and the median RMSE over the steps where holding was
+possible. A per-seed table follows. Runs are independent, spread over the CPU cores.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from autopilot.cli_common import ArgumentParser
+from autopilot.core.reference import paper_helix
+from autopilot.vehicle import config
+from autopilot.vehicle.param_registry import ParamSet
+from sitl.metrics import T_SETTLE, compute_metrics
+from sitl.physical_limit import infeasible_steps
+from sitl.simulation import simulate
+
+IMPROVED = {"ASMC_ADAPT": 1.0, "ASMC_DOB_W": 2.0}  # = params/saturation-aware.parm
+VARIANTS: dict[str, tuple[str, dict[str, float]]] = {
+    "ANTSMC as printed": ("antsmc", {}),
+    "saturation-aware ANTSMC (adaptation + observer)": ("antsmc", IMPROVED),
+    "  same, with priority allocation (attitude first)": ("antsmc",
+                                                          {**IMPROVED, "THR_ALLOC": 1.0}),
+    "computed-torque PID": ("pid", {}),
+}
+
+
+@dataclass(frozen=True)
+class SeedResult:
+    rmse: float
+    max_att_deg: float
+    chattering: float
+    sat_fraction: float
+    mean_sq_thrust: float
+    reach: float
+    infeasible: float  # share of steps after 20 s
+    rmse_feasible: float  # over the steps after 20 s where holding was possible
+
+
+def run(variant: str, currents: int, seed: int, duration: float = 100.0) -> SeedResult:
+    controller, over = VARIANTS[variant]
+    p = ParamSet({**over, "CUR_MODEL": float(currents), "SIM_SEED": float(seed)})
+    r = simulate(p, duration, controller)
+    model, geom = config.vehicle_model(p), config.thruster_geometry(p)
+    m = compute_metrics(model, r.t, r.eta, r.eta_d, r.thrust, r.saturated, r.s, r.vc_ned)
+    refs = [paper_helix(t) for t in r.t]
+    bad = infeasible_steps(model, geom, r.eta_d, np.array([x.eta_dot for x in refs]),
+                           np.array([x.eta_ddot for x in refs]), r.vc_ned)
+    late = r.t >= T_SETTLE - 1e-9
+    err = np.linalg.norm(r.eta[:, :3] - r.eta_d[:, :3], axis=1)
+    ok = late & ~bad
+    return SeedResult(m.rmse_pos, math.degrees(max(m.max_att_err)), m.chattering,
+                      m.sat_fraction, m.mean_sq_thrust, m.reach_time, float(bad[late].mean()),
+                      float(np.sqrt(np.mean(err[ok] ** 2))) if ok.any() else math.nan)
+
+
+def _len(x: float) -> str:
+    return "n/a" if math.isnan(x) else f"{x * 1000:.1f} mm" if x < 0.1 else f"{x:.3f} m"
+
+
+def tables(seeds: Sequence[int], off: dict[str, SeedResult],
+           paper: dict[str, list[SeedResult]]) -> str:
+    lines = [
+        f"Paper scenario (helix, 100 s, dt 0.01 s, forward Euler); paper currents over seeds "
+        f"{seeds[0]}-{seeds[-1]} ({len(seeds)} seeds).", "",
+        "| controller | currents off: RMSE after 20 s / reaching time | median RMSE | p90 RMSE "
+        "| seeds under 5 cm | median chattering (N/step) | median saturated steps | median "
+        "mean T^2 (N^2) | median max attitude error | physically impossible steps (median) "
+        "| median RMSE where holding was possible |",
+        "|" + "---|" * 11]
+    for name, res in paper.items():
+        rm = np.array([r.rmse for r in res])
+        o = off[name]
+        reach = "n/a" if math.isnan(o.reach) else f"{o.reach:.2f} s"
+        lines.append(
+            f"| {name.strip()} | {_len(o.rmse)} / {reach} | {_len(float(np.median(rm)))} | "
+            f"{_len(float(np.percentile(rm, 90)))} | {int((rm < 0.05).sum())} of {len(rm)} | "
+            f"{np.median([r.chattering for r in res]):.2f} | "
+            f"{np.median([r.sat_fraction for r in res]) * 100:.0f} % | "
+            f"{np.median([r.mean_sq_thrust for r in res]):.0f} | "
+            f"{np.median([r.max_att_deg for r in res]):.1f} deg | "
+            f"{np.median([r.infeasible for r in res]) * 100:.0f} % | "
+            f"{_len(float(np.nanmedian([r.rmse_feasible for r in res])))} |")
+    names = list(paper)
+    lines += ["", "Per seed: position RMSE after 20 s (share of physically impossible steps).",
+              "", "| seed | impossible | " + " | ".join(n.strip() for n in names) + " |",
+              "|" + "---|" * (len(names) + 2)]
+    for i, seed in enumerate(seeds):
+        first = paper[names[0]][i]
+        lines.append(f"| {seed} | {first.infeasible * 100:.0f} % | "
+                     + " | ".join(_len(paper[n][i].rmse) for n in names) + " |")
+    return "\n".join(lines)
+
+
+def parse_seeds(text: str) -> list[int]:
+    if "-" in text:
+        a, b = text.split("-", 1)
+        return list(range(int(a), int(b) + 1))
+    return [int(x) for x in text.split(",")]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = ArgumentParser(prog="python -m tools.saturation_study", description=__doc__)
+    ap.add_argument("--seeds", default="1-20", help="A-B or a,b,c (default 1-20)")
+    ap.add_argument("--markdown", metavar="FILE", help="also write the tables to FILE")
+    args = ap.parse_args(argv)
+    try:
+        seeds = parse_seeds(args.seeds)
+    except ValueError:
+        ap.error(f"--seeds {args.seeds!r}: expected A-B or a,b,c")
+    jobs = [(v, 0, 0) for v in VARIANTS] + [(v, 2, s) for v in VARIANTS for s in seeds]
+    with ProcessPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        results = list(pool.map(run, *zip(*jobs, strict=True)))
+    off = {v: r for (v, c, _), r in zip(jobs, results, strict=True) if c == 0}
+    paper: dict[str, list[SeedResult]] = {v: [] for v in VARIANTS}
+    for (v, c, _), r in zip(jobs, results, strict=True):
+        if c == 2:
+            paper[v].append(r)
+    text = tables(seeds, off, paper)
+    print(text)
+    if args.markdown:
+        Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.markdown).write_text(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
