@@ -41,6 +41,8 @@ from autopilot.links.mavlink.params import ParamService, default_user_file
 from autopilot.links.mavlink.server import MavlinkServer
 from autopilot.links.mission_file import MissionStore, default_store_file
 from autopilot.links.parm_file import ParamFileError
+from autopilot.links.run_marker import RunMarker
+from autopilot.links.systemd_notify import SystemdNotifier
 from autopilot.vehicle.control_loop import CONTROLLERS
 from autopilot.vehicle.nav_input import BadNavigation, nav_sample
 from autopilot.vehicle.param_registry import ParamError, ParamSet
@@ -73,6 +75,7 @@ class AutopilotProcess:
         self.latencies: list[float] = []
         self._boot = time.monotonic()
         self._bad_reported = 0
+        self.systemd = SystemdNotifier()
 
     def handle(self, r: Received) -> None:
         m = r.message
@@ -97,7 +100,7 @@ class AutopilotProcess:
             if self.log is not None:
                 self._log_row(sample.t, sample.eta, sample.nu, cmd)
         elif isinstance(m, EscStatus) and r.source == self.esc_id:
-            self.vehicle.on_esc_status(m.esc_index, r.timestamp)
+            self.vehicle.on_esc_status(m.esc_index, r.timestamp, m.error_count)
             self.escs[m.esc_index] = m
 
     def _log_row(self, t: float, eta: np.ndarray, nu: np.ndarray, cmd: tuple[int, ...]) -> None:
@@ -114,10 +117,12 @@ class AutopilotProcess:
         next_status = time.monotonic()
         next_health = next_status
         next_service = next_status
+        self.systemd.notify("READY=1")
         while not self.stop_requested:
             for r in self.node.poll(POLL):
                 self.handle(r)
             wall = time.monotonic()
+            self.systemd.ping(wall)
             if self.mavlink is not None and wall >= next_service:
                 next_service = wall + SERVICE_PERIOD
                 for msg, sender in self.mavlink.ep.receive():
@@ -136,13 +141,17 @@ class AutopilotProcess:
                 self.vehicle.check_health(wall)
                 next_health = wall + HEALTH_PERIOD
                 self._report(wall)
+            if self.vehicle.take_zero_command():  # a failsafe cut the thrust: say it to the ESCs
+                self.node.publish(RawCommand((0,) * 6), self.node_id)
+                self.commands_sent += 1
 
     def _report(self, wall: float) -> None:
         for event in self.vehicle.take_events():
             self.say(event)
             if self.mavlink is not None:
-                severity = 4 if any(w in event for w in ("lost", "stale", "non-finite",
-                                                         "rejected")) else 6
+                severity = 2 if event.startswith("Failsafe") and "cleared" not in event \
+                    else 4 if any(w in event for w in ("lost", "stale", "non-finite",
+                                                       "rejected", "errors")) else 6
                 self.mavlink.statustext(event, severity)
         st = self.node.stats
         if st.error_total > self._bad_reported:
@@ -215,6 +224,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         if items:
             print(f"{PROG}: mission of {len(items)} items restored from {store.path}",
                   flush=True)
+    state_dir = store.path.parent if store is not None else \
+        user_file.parent if user_file is not None else None
+    marker = RunMarker(state_dir / "run-state") if state_dir is not None else None
+    why_started = marker.start() if marker is not None else "started"
+    if why_started != "started":
+        print(f"{PROG}: {why_started}", flush=True)
+        vehicle.events.append(why_started)
     server = None
     if not args.no_mavlink:
         try:
@@ -225,6 +241,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             fail(PROG, str(exc))
         server = MavlinkServer(endpoints, vehicle, service, lambda: proc.escs, store,
                                say=lambda m: print(f"{PROG}: {m}", flush=True))
+        if why_started != "started":
+            server.boot_texts.append(why_started)  # to every ground station that connects
     node = CanNode(bus, {int(params["CAN_NODE_AP"])}, fd=args.can_fd, listeners=listeners)
     if args.arm_on_start:
         vehicle.arm_on_first_sample = True
@@ -246,6 +264,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         node.close()
         if server is not None:
             server.ep.close()
+        if marker is not None:
+            marker.stop(reboot=proc.reboot)
     lat = sorted(proc.latencies)
     latency = (f", control latency p50 {lat[len(lat) // 2] * 1e3:.3f} ms p99 "
                f"{lat[int(len(lat) * 0.99)] * 1e3:.3f} ms max {lat[-1] * 1e3:.3f} ms"

@@ -23,7 +23,7 @@ GROUPS = {
     "NAV": "navigation source: local origin and simulated sensor noise",
     "ESC": "electronic speed controllers (simulated in SITL)",
     "CAN": "DroneCAN node IDs",
-    "FS": "failsafe and health timeouts",
+    "FS": "failsafes: health timeouts, GCS loss, ESCs, limits, controller sanity",
     "SITL": "SITL process clock",
     "SYSID": "MAVLink identity",
     "GUID": "GUIDED mode setpoints",
@@ -192,6 +192,22 @@ _DEFS: list[ParamDef] = [
     # --- health timeouts (wall clock, see README "Time")
     _p("FS_NAV_TMO", 0.5, 0.01, 60.0, "s", "navigation missing this long: reported stale"),
     _p("FS_ESC_TMO", 1.0, 0.01, 60.0, "s", "ESC status missing this long: reported lost"),
+    _p("FS_GCS_ENABLE", 1, 0, 4, "-", "ground-station heartbeat lost while armed (ArduSub "
+       "FS_GCS_ENABLE)", {0: "disabled", 1: "warn only", 2: "disarm", 3: "hold (POSHOLD)",
+                          4: "surface"}),
+    _p("FS_GCS_TIMEOUT", 5.0, 0.1, 120.0, "s", "no ground-station heartbeat this long: GCS "
+       "failsafe"),
+    _p("FS_ESC_ACTION", 2, 1, 4, "-", "ESC status lost or an ESC reporting errors while armed",
+       {1: "warn only", 2: "disarm", 3: "hold (POSHOLD)", 4: "surface"}),
+    _p("FS_DEPTH_MAX", 0.0, 0.0, 1000.0, "m", "deeper than this: limit failsafe (0: off)"),
+    _p("FS_TILT_MAX", 0.0, 0.0, 180.0, "deg", "roll or pitch beyond this: limit failsafe (0: "
+       "off)"),
+    _p("FS_FENCE_R", 0.0, 0.0, 1e6, "m", "horizontally further than this from the origin: "
+       "limit failsafe (0: off)"),
+    _p("FS_LIM_ACTION", 4, 1, 4, "-", "what the limit failsafes do", {
+        1: "warn only", 2: "disarm", 3: "hold (POSHOLD)", 4: "surface"}),
+    _p("FS_K1_MAX", 1000.0, 1.0, 1e6, "-", "adaptive gain K1 beyond this on any axis: "
+       "controller failsafe (thrust zero, disarm)"),
     # --- SITL clock
     _p("SITL_LS_TMO", 0.5, 0.001, 60.0, "s", "lockstep: wall-clock wait for a command per step"),
     # --- MAVLink identity

@@ -16,8 +16,10 @@ every closed-loop mode; what differs per mode is the reference it tracks:
 * AUTO: the loaded mission (``mission_runner.py``); refused without one. Leaving AUTO or
   disarming pauses it; coming back resumes at the current item.
 
-Health (navigation stale, ESC status lost) is judged on the wall clock by ``check_health``
-and reported as events; mode changes and arming that need it are refused with the reason.
+Health (navigation stale, ESC status lost, the ground station's heartbeat) is judged on the
+wall clock by ``check_health``; limits and controller sanity at every control step. While
+armed, a problem fires its failsafe (``failsafe.py``: what fires, what it does). Mode changes
+and arming that need health are refused with the reason.
 """
 
 from __future__ import annotations
@@ -35,6 +37,14 @@ from autopilot.core.reference import Reference, ReferenceFn, trajectory
 from autopilot.core.reference_model import ReferenceModel
 from autopilot.vehicle import config
 from autopilot.vehicle.control_loop import ControlLoop, ControlOutput
+from autopilot.vehicle.failsafe import (
+    ACTION_NAMES,
+    DISARM,
+    HOLD,
+    SURFACE,
+    FailsafeSettings,
+    parameter_problems,
+)
 from autopilot.vehicle.mission_runner import MissionRunner, Settings
 from autopilot.vehicle.modes import CLOSED_LOOP, IMPLEMENTED, RTL, Mode
 from autopilot.vehicle.nav_input import NavSample
@@ -50,6 +60,9 @@ class Health:
     escs_ok: bool = False
     last_nav_wall: float | None = None
     last_esc_wall: dict[int, float] = field(default_factory=dict)
+    esc_errors: dict[int, int] = field(default_factory=dict)  # error_count last reported
+    esc_faulty: set[int] = field(default_factory=set)  # error count rose
+    last_gcs_wall: float | None = None  # a ground station's HEARTBEAT
 
 
 @dataclass
@@ -104,12 +117,15 @@ class Vehicle:
         self._traj_t0 = 0.0
         self._need_reset = True
         self._surfaced = False
+        self.failsafes: dict[str, str] = {}  # active: name -> reason
+        self.zero_command = False  # a failsafe wants zero thrust sent now (no nav to answer)
         self.origin = self._origin(params)
         self.mission = MissionRunner(Settings.from_params(params), self.origin, self._set_home)
         self._apply_params(params)
 
     # -- parameters -------------------------------------------------------------------------
     def _apply_params(self, p: ParamSet) -> None:
+        self.fs = FailsafeSettings.from_params(p)
         self.nav_timeout = p["FS_NAV_TMO"]
         self.esc_timeout = p["FS_ESC_TMO"]
         self.guided_timeout = p["GUID_TIMEOUT"]
@@ -163,6 +179,17 @@ class Vehicle:
             return "not all ESCs reporting"
         if self.mode == Mode.AUTO and not self.mission.items:
             return "no mission loaded"
+        problems = parameter_problems(self.params)
+        if problems:
+            return f"parameters inconsistent: {problems[0]}"
+        if self.health.esc_faulty:
+            return f"ESC {min(self.health.esc_faulty)} reports errors"
+        if self.last_sample is not None:
+            limit = self._limit_crossed(self.last_sample.eta)
+            if limit is not None:
+                return f"{limit[0]} limit: {limit[1]}"
+        if self.failsafes:
+            return f"failsafe active: {', '.join(sorted(self.failsafes))}"
         return None
 
     def arm(self, force: bool = False) -> str | None:
@@ -181,6 +208,7 @@ class Vehicle:
         if self.armed:
             self.armed = False
             self.mission.pause()
+            self.failsafes.clear()  # conditions are judged while armed; arming checks again
             self.events.append("disarmed" + (f": {reason}" if reason else ""))
 
     def set_mode(self, mode: Mode | str) -> str | None:
@@ -258,9 +286,64 @@ class Vehicle:
             return self.last_thrust
         out = self._control(sample, wall)
         if out is not None and not out.finite:
-            self.events.append(f"controller output non-finite at t = {sample.t:.3f} s: "
-                               "thrust zero")
+            self.last_thrust = np.zeros(N_THRUSTERS)
+            self._failsafe("controller", DISARM, f"non-finite command at t = {sample.t:.3f} s")
+        elif out is not None and not float(np.max(out.K1, initial=0.0)) <= self.fs.k1_max:
+            self.last_thrust = np.zeros(N_THRUSTERS)
+            self._failsafe("controller", DISARM, f"adaptive gain K1 {np.max(out.K1):.4g} beyond "
+                           f"FS_K1_MAX {self.fs.k1_max:g}")
+        limit = self._limit_crossed(sample.eta)
+        for name in ("depth", "tilt", "fence"):
+            if limit is not None and limit[0] == name:
+                self._failsafe(name, self.fs.limit_action, limit[1])
+            else:
+                self._clear(name, "back within the limit")
         return self.last_thrust
+
+    # -- failsafes --------------------------------------------------------------------------
+    def _limit_crossed(self, eta: Vec) -> tuple[str, str] | None:
+        fs = self.fs
+        if fs.depth_max > 0 and eta[2] > fs.depth_max:
+            return "depth", f"depth {eta[2]:.2f} m beyond FS_DEPTH_MAX {fs.depth_max:g} m"
+        tilt = max(abs(eta[3]), abs(eta[4]))
+        if fs.tilt_max > 0 and tilt > fs.tilt_max:
+            return "tilt", (f"roll/pitch {math.degrees(tilt):.1f} deg beyond FS_TILT_MAX "
+                            f"{math.degrees(fs.tilt_max):g} deg")
+        dist = math.hypot(eta[0], eta[1])
+        if fs.fence_radius > 0 and dist > fs.fence_radius:
+            return "fence", (f"{dist:.1f} m from the origin, beyond FS_FENCE_R "
+                             f"{fs.fence_radius:g} m")
+        return None
+
+    def _failsafe(self, name: str, action: int, reason: str) -> None:
+        """Fire a failsafe once (while armed): say so and act."""
+        if name in self.failsafes or not self.armed:
+            return
+        self.failsafes[name] = reason
+        self.events.append(f"Failsafe {name}: {reason}: {ACTION_NAMES[action]}")
+        if action == DISARM:
+            self.last_thrust = np.zeros(N_THRUSTERS)
+            self.zero_command = True
+            self.disarm(f"{name} failsafe")
+        elif action in (HOLD, SURFACE):
+            mode = Mode.POSHOLD if action == HOLD else Mode.SURFACE
+            if self.mode != mode:
+                why = self.set_mode(mode)
+                if why is not None:  # cannot hold without navigation: disarm instead
+                    self.zero_command = True
+                    self.disarm(f"{name} failsafe ({mode.name} impossible: {why})")
+
+    def _clear(self, name: str, how: str) -> None:
+        if self.failsafes.pop(name, None) is not None:
+            self.events.append(f"Failsafe {name} cleared: {how}")
+
+    def on_gcs_heartbeat(self, wall: float) -> None:
+        self.health.last_gcs_wall = wall
+
+    def take_zero_command(self) -> bool:
+        """True once after a failsafe cut the thrust: send a zero command now."""
+        z, self.zero_command = self.zero_command, False
+        return z
 
     def _pilot(self, wall: float) -> PilotInput:
         return self.pilot if wall - self.pilot.wall <= self.man_timeout else PilotInput()
@@ -368,8 +451,14 @@ class Vehicle:
         return self.refmodel.step(target, dt)
 
     # -- health -----------------------------------------------------------------------------
-    def on_esc_status(self, esc_index: int, wall: float) -> None:
-        self.health.last_esc_wall[esc_index] = wall
+    def on_esc_status(self, esc_index: int, wall: float, error_count: int = 0) -> None:
+        h = self.health
+        h.last_esc_wall[esc_index] = wall
+        before = h.esc_errors.get(esc_index)
+        h.esc_errors[esc_index] = error_count
+        if before is not None and error_count > before and esc_index not in h.esc_faulty:
+            h.esc_faulty.add(esc_index)
+            self.events.append(f"ESC {esc_index} reports errors ({error_count})")
 
     def check_health(self, wall: float) -> None:
         h = self.health
@@ -385,6 +474,26 @@ class Vehicle:
             self.events.append("ESC status healthy" if escs_ok else
                                f"ESC status lost for ESC {', '.join(map(str, missing))}")
             h.escs_ok = escs_ok
+        if not self.armed:
+            h.esc_faulty.clear()  # an error seen while disarmed is reported, then re-judged
+            return
+        fs = self.fs
+        if not nav_ok:
+            self._failsafe("navigation", DISARM, f"no valid solution for {fs.nav_timeout:g} s")
+        if not escs_ok or h.esc_faulty:
+            bad = sorted(set(range(N_THRUSTERS)) - set(fresh)) if not escs_ok \
+                else sorted(h.esc_faulty)
+            what = "status lost" if not escs_ok else "errors"
+            self._failsafe("ESC", fs.esc_action, f"{what} for ESC {', '.join(map(str, bad))}")
+        elif "ESC" in self.failsafes:
+            self._clear("ESC", "all ESCs reporting")
+        gcs = h.last_gcs_wall
+        if gcs is not None and fs.gcs_action > 0:
+            if wall - gcs > fs.gcs_timeout:
+                self._failsafe("GCS", fs.gcs_action, f"no ground-station heartbeat for "
+                               f"{fs.gcs_timeout:g} s")
+            else:
+                self._clear("GCS", "ground-station heartbeat back")
 
     def reject_sample(self, why: str) -> None:
         """Count a refused navigation sample; the first of each kind becomes an event."""

@@ -90,6 +90,8 @@ class MavlinkServer:
         self._param_next = 0.0
         self.reboot_requested = False
         self.gcs_heartbeat_wall: float | None = None
+        self.boot_texts: list[str] = []  # said to each ground station when it first appears
+        self._gcs_seen: set[tuple[int, int]] = set()
         self.handled = 0
         self._build_errors: set[str] = set()
         self._text_id = 0
@@ -162,6 +164,12 @@ class MavlinkServer:
     def _on_heartbeat(self, msg: Any, sender: Sender) -> None:
         if msg.type == m.MAV_TYPE_GCS:
             self.gcs_heartbeat_wall = time.monotonic()
+            self.vehicle.on_gcs_heartbeat(self.gcs_heartbeat_wall)
+            who = (msg.get_srcSystem(), msg.get_srcComponent())
+            if who not in self._gcs_seen:
+                self._gcs_seen.add(who)
+                for text in self.boot_texts:
+                    self.statustext(text, m.MAV_SEVERITY_WARNING, sender)
 
     # -- parameters -------------------------------------------------------------------------
     def _on_param_request_list(self, msg: Any, sender: Sender) -> None:

@@ -1,0 +1,123 @@
+"""Faults on the running stack: kill -9 of either process, a ground station that goes silent.
+Each is injected for real (signals, a client that stops its heartbeat) and the reaction is
+measured from the processes' own logs and MAVLink."""
+
+from __future__ import annotations
+
+import signal
+import time
+
+import numpy as np
+
+from autopilot.links.csv_log import read_csv
+from tests.mavclient import Gcs, mavutil
+from tests.test_guidance import local_wp
+from tests.test_mission_protocol import client, same
+
+ml = mavutil.mavlink
+AUTO, GUIDED, SURFACE = 3, 4, 9
+ESC_TIMEOUT_STEPS = 25  # ESC_TIMEOUT 0.25 s at dt 0.01 s (simulation time)
+
+
+def sitl_with_short_lockstep_wait(s, log) -> None:
+    """Lockstep waits SITL_LS_TMO (wall) for each answer before the ESCs hold their command:
+    0.02 s instead of 0.5 s, so a dead autopilot's 25 ESC-timeout steps pass in 0.5 s."""
+    s.start_sitl(4.0, "--set", "SITL_LS_TMO=0.02", "--log", str(log))
+    s.ap.wait_for("ESC status healthy")
+
+
+def test_kill_9_autopilot_in_auto_then_restart(stack) -> None:
+    s, gcs = stack(sitl=False)
+    sitl_with_short_lockstep_wait(s, s.tmp / "sitl.csv")
+    mission = [local_wp(0, 0.0, 0.0, 1.0), local_wp(1, 4.0, 0.0, 1.0)]
+    c = client(s.port)
+    c.upload(mission)
+    c.close()
+    gcs.mav.param_set_send(1, 1, b"MIS_SPEED", 0.3, ml.MAV_PARAM_TYPE_REAL32)
+    gcs.recv("PARAM_VALUE", 5, cond=lambda m: m.param_id == "MIS_SPEED")
+    assert gcs.command(ml.MAV_CMD_DO_SET_MODE, 1, AUTO, 0).result == 0
+    assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+    assert gcs.recv("MISSION_ITEM_REACHED", 60).seq == 0
+    gcs.recv("LOCAL_POSITION_NED", 30, cond=lambda m: m.vx > 0.1)  # under way to item 1
+    s.ap.p.send_signal(signal.SIGKILL)  # type: ignore[union-attr]
+    s.ap.wait(10)  # type: ignore[union-attr]
+    time.sleep(1.5)
+    s.sitl.stop()  # type: ignore[union-attr]
+    log = read_csv(s.tmp / "sitl.csv")
+    T = np.stack([log[f"T{i}"] for i in range(1, 7)], axis=1)
+    moving = np.flatnonzero(np.abs(T).sum(axis=1) > 0)
+    last_cmd = moving[-1]
+    # after the last command the ESCs held it (no new one) and then stopped: all zero within
+    # their timeout, 25 steps, and zero from then on
+    held = last_cmd - np.flatnonzero(np.any(np.diff(T[: last_cmd + 1], axis=0) != 0, axis=1))[-1]
+    assert held <= ESC_TIMEOUT_STEPS + 1
+    assert np.all(T[last_cmd + 1:] == 0) and len(T) - last_cmd > 10, s.sitl.output  # type: ignore[union-attr]
+    assert "ESC timeouts 6" in s.sitl.output  # type: ignore[union-attr]
+    # a new autopilot: disarmed, same mission, the saved parameter, and it says why
+    s.start_sitl(4.0)
+    s.start_autopilot()
+    s.ap.wait_for("restarted after an unclean stop")  # type: ignore[union-attr]
+    gcs.wait_text("restarted after an unclean stop", 10)
+    hb = gcs.heartbeat()
+    assert not hb.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED
+    gcs.mav.param_request_read_send(1, 1, b"MIS_SPEED", -1)
+    p = gcs.recv("PARAM_VALUE", 5, cond=lambda m: m.param_id == "MIS_SPEED")
+    assert abs(p.param_value - 0.3) < 1e-6
+    c = client(s.port)
+    assert same(c.download(), mission)
+    c.close()
+
+
+def test_kill_9_sitl_raises_the_navigation_failsafe(stack) -> None:
+    s, gcs = stack(speedup=4.0)
+    assert gcs.command(ml.MAV_CMD_DO_SET_MODE, 1, GUIDED, 0).result == 0
+    assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+    gcs.heartbeat(cond=lambda m: m.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED)
+    s.sitl.p.send_signal(signal.SIGKILL)  # type: ignore[union-attr]
+    t0 = time.monotonic()
+    text = gcs.wait_text("Failsafe navigation", 5)
+    assert "no valid solution for 0.5 s: disarming" in text
+    gcs.heartbeat(cond=lambda m: not m.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED)
+    # FS_NAV_TMO 0.5 s plus at most one health period (0.1 s) and the link's latency
+    assert time.monotonic() - t0 < 2.0
+    # and it keeps serving MAVLink: heartbeats, parameters, commands
+    gcs.heartbeat()
+    gcs.mav.param_request_read_send(1, 1, b"FS_NAV_TMO", -1)
+    assert gcs.recv("PARAM_VALUE", 5, cond=lambda m: m.param_id == "FS_NAV_TMO")
+    ack = gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert ack.result == ml.MAV_RESULT_DENIED
+    gcs.wait_text("Arm: navigation not healthy")
+
+
+def silent_recv(gcs: Gcs, kind: str, timeout: float, cond) -> object:  # noqa: ANN001
+    """Read without sending our own heartbeat (the GCS has gone quiet)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        m = gcs.c.recv_match(blocking=True, timeout=0.2)
+        if m is not None and m.get_type() == "STATUSTEXT":
+            gcs._text(m)
+        if m is not None and m.get_type() == kind and cond(m):
+            return m
+    raise AssertionError(f"no {kind} within {timeout} s")
+
+
+def test_gcs_heartbeat_lost_surfaces(stack) -> None:
+    s, gcs = stack(speedup=1.0)
+    for name, value in ((b"FS_GCS_ENABLE", 4.0), (b"FS_GCS_TIMEOUT", 1.5)):
+        gcs.mav.param_set_send(1, 1, name, value, ml.MAV_PARAM_TYPE_REAL32)
+        gcs.recv("PARAM_VALUE", 5, cond=lambda m, n=name: m.param_id == n.decode())
+    assert gcs.command(ml.MAV_CMD_DO_SET_MODE, 1, GUIDED, 0).result == 0
+    assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+    gcs.heartbeat(cond=lambda m: m.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED)
+    t0 = time.monotonic()  # the Gcs helper beat on every recv until now; from here: silence
+    hb = silent_recv(gcs, "HEARTBEAT", 6, lambda m: m.get_srcComponent() == 1
+                     and m.custom_mode == SURFACE)
+    elapsed = time.monotonic() - t0
+    assert 1.5 <= elapsed < 3.0  # FS_GCS_TIMEOUT + one health period + a heartbeat period
+    assert hb.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED  # surfacing, not disarmed
+    if not any("Failsafe GCS" in t for t in gcs.texts):  # (read while waiting, or still due)
+        silent_recv(gcs, "STATUSTEXT", 3, lambda m: "Failsafe GCS" in m.text)
+    assert any("Failsafe GCS: no ground-station heartbeat for 1.5 s: surfacing" in t
+               for t in gcs.texts), gcs.texts
+    gcs.beat()
+    gcs.wait_text("Failsafe GCS cleared: ground-station heartbeat back", 5)
