@@ -71,6 +71,7 @@ DATA_STREAMS = {
     m.MAV_DATA_STREAM_RC_CHANNELS: ("SERVO_OUTPUT_RAW",),
 }
 AXES = ("x", "y", "z", "phi", "theta", "psi")
+MIN_INTERVAL = 0.005  # s: no stream faster than 200 Hz, whatever is asked
 
 
 class MavlinkServer:
@@ -93,6 +94,8 @@ class MavlinkServer:
         self.boot_texts: list[str] = []  # said to each ground station when it first appears
         self._gcs_seen: set[tuple[int, int]] = set()
         self.handled = 0
+        self.refused = 0
+        self._refusal_said: dict[str, float] = {}
         self._build_errors: set[str] = set()
         self._text_id = 0
         self._handlers: dict[str, Callable[[Any, Sender], None]] = {
@@ -141,7 +144,12 @@ class MavlinkServer:
         try:
             handler(msg, sender)
         except (ValueError, OverflowError, TypeError) as exc:  # absurd field values
-            self.statustext(f"{msg.get_type()} refused: {exc}"[:50], m.MAV_SEVERITY_WARNING)
+            self.refused += 1
+            kind = msg.get_type()
+            now = time.monotonic()
+            if now - self._refusal_said.get(kind, -math.inf) >= 1.0:  # at most 1/s per type
+                self._refusal_said[kind] = now
+                self.statustext(f"{kind} refused: {exc}", m.MAV_SEVERITY_WARNING)
 
     def statustext(self, text: str, severity: int = m.MAV_SEVERITY_INFO,
                    to: Sender | None = None) -> None:
@@ -277,16 +285,32 @@ class MavlinkServer:
             if why is not None:
                 return m.MAV_RESULT_DENIED, f"Reposition: {why}"
         lat, lon, alt = p[4], p[5], p[6]
+        if any(math.isinf(x) for x in (lat, lon, alt, p[3])):
+            return m.MAV_RESULT_DENIED, "Reposition: infinite field"
         if abs(lat) > 1000 or abs(lon) > 1000:  # COMMAND_INT carries degE7
             lat, lon = lat * 1e-7, lon * 1e-7
+        if abs(lat) > 90 or abs(lon) > 180:
+            return m.MAV_RESULT_DENIED, f"Reposition: lat/lon {lat:g}/{lon:g} out of range"
         x, y, z = s.eta[0], s.eta[1], s.eta[2]
         if lat == lat and lon == lon:
             x, y, _ = ned_from_geodetic(self.origin, math.radians(lat), math.radians(lon), 0.0)
         if alt == alt:
             z = self.origin.alt - alt
+        why = self._reachable(x, y, z)
+        if why is not None:
+            return m.MAV_RESULT_DENIED, f"Reposition: {why}"
         yaw = math.radians(p[3]) if p[3] == p[3] else s.eta[5]
         v.guided_position(np.array([x, y, z, 0.0, 0.0, yaw]))
         return m.MAV_RESULT_ACCEPTED, None
+
+    def _reachable(self, x: float, y: float, z: float) -> str | None:
+        """A position target the vehicle may be sent to: near the origin, not in the air."""
+        limit = self.params.params["MIS_MAX_DIST"]
+        if not math.hypot(x, y) <= limit:
+            return f"target {math.hypot(x, y):.4g} m from the origin (MIS_MAX_DIST {limit:g} m)"
+        if not -1.0 <= z <= 1e4:
+            return f"target depth {z:.4g} m (the vehicle cannot fly)"
+        return None
 
     def _request_message(self, msg_id: int, sender: Sender) -> tuple[int, str | None]:
         builders: dict[int, Callable[[], Any]] = {
@@ -314,7 +338,7 @@ class MavlinkServer:
             rate = DEFAULT_RATES_HZ[name]
             self.intervals[name] = 1.0 / rate if rate else 0.0
         elif interval_us > 0:
-            self.intervals[name] = max(interval_us * 1e-6, 0.001)
+            self.intervals[name] = max(interval_us * 1e-6, MIN_INTERVAL)
         else:
             return m.MAV_RESULT_DENIED, f"Interval: {interval_us} us is not valid"
         self._due[name] = 0.0
@@ -327,8 +351,8 @@ class MavlinkServer:
             for name in group:
                 if msg.start_stop == 0 or msg.req_message_rate == 0:
                     self.intervals[name] = 0.0
-                else:
-                    self.intervals[name] = 1.0 / msg.req_message_rate
+                else:  # at most 50 Hz, as ArduPilot
+                    self.intervals[name] = 1.0 / min(msg.req_message_rate, 50)
                 self._due[name] = 0.0
 
     def _on_set_mode(self, msg: Any, sender: Sender) -> None:
@@ -435,8 +459,18 @@ class MavlinkServer:
         v6 = np.concatenate([vel if use_vel else nan3, [np.nan, np.nan],
                              [yaw_rate if use_rate else np.nan]])
         a6 = np.concatenate([acc if use_acc else nan3, [np.nan, np.nan, np.nan]])
-        if not np.isfinite(np.concatenate([p6, v6, a6])).any():
+        every = np.concatenate([p6, v6, a6])
+        if not np.isfinite(every).any():
             return
+        if np.isinf(every).any():
+            raise ValueError("infinite field")
+        if use_pos:  # (unset components: where the vehicle is)
+            why = self._reachable(*np.where(np.isfinite(pos), pos, s.eta[:3]))
+            if why is not None:
+                raise ValueError(why)
+        if np.nanmax(np.abs(v6[:3]), initial=0.0) > 10 or np.nanmax(np.abs(a6), initial=0.0) > 10 \
+                or abs(np.nan_to_num(v6[5])) > 10:
+            raise ValueError("velocity or acceleration beyond 10 m/s, 10 m/s^2, 10 rad/s")
         if not use_yaw and not use_rate:
             p6[5] = v._target[5]
         t = self._setpoint_time(time_boot_ms)
@@ -449,6 +483,9 @@ class MavlinkServer:
         v = self.vehicle
         if msg.type_mask & 0x80:  # attitude ignored
             return
+        q = np.array(msg.q, dtype=float)
+        if not np.isfinite(q).all() or not 0.5 < float(np.linalg.norm(q)) < 2.0:
+            raise ValueError("attitude quaternion not finite or not near unit length")
         phi, theta, psi = euler_from_quaternion(msg.q[1], msg.q[2], msg.q[3], msg.q[0])
         target = v.refmodel.x.copy() if v.setpoint is None else np.where(
             np.isfinite(v.setpoint.pos), v.setpoint.pos, v.refmodel.x)
@@ -459,6 +496,9 @@ class MavlinkServer:
         if msg.target not in (0, self.sysid):
             return
         # ArduSub convention: x, y, r in -1000 ... 1000; z 0 ... 1000 with 500 neutral (up > 500)
+        if max(abs(msg.x), abs(msg.y), abs(msg.r)) > 1000 or not 0 <= msg.z <= 1000:
+            raise ValueError(f"axes x {msg.x} y {msg.y} z {msg.z} r {msg.r} out of range "
+                             "(x, y, r -1000 ... 1000, z 0 ... 1000)")
         z = (500.0 - msg.z) / 500.0
         self.vehicle.pilot_input(msg.x / 1000.0, msg.y / 1000.0, z, msg.r / 1000.0,
                                  time.monotonic())
