@@ -203,8 +203,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     vehicle = Vehicle(params, args.controller, args.trajectory)
     service = ParamService(params, user_file, vehicle.set_params)
     if service.load_error:
-        print(f"{PROG}: warning: {service.load_error}; using the defaults and --params files",
-              flush=True)
+        print(f"{PROG}: warning: {service.load_error}", flush=True)
     params = service.params
     vehicle.set_params(params)
     store = None if args.mission_file == "none" else MissionStore(

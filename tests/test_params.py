@@ -85,3 +85,20 @@ def test_param_reference_is_current() -> None:
     from tools.param_docs import render
 
     assert (ROOT / "params" / "README.md").read_text() == render()
+
+
+def test_a_corrupt_user_parameter_file_falls_back_to_the_last_good_copy(tmp_path) -> None:
+    from autopilot.links.mavlink.params import ParamService
+
+    user = tmp_path / "params.parm"
+    svc = ParamService(ParamSet(), user, lambda p: None)
+    assert svc.set("MIS_SPEED", 0.3) is None
+    assert svc.set("MIS_SPEED", 0.4) is None  # the 0.3 file is now the backup
+    assert "MIS_SPEED" in (tmp_path / "params.parm.bak").read_text()
+    user.write_text("MIS_SPEED 0.4\nMIS_ACC")  # half-written (power cut while saving)
+    again = ParamService(ParamSet(), user, lambda p: None)
+    assert again.params["MIS_SPEED"] == 0.3  # the last good copy
+    assert again.load_error is not None and "using the last good copy params.parm.bak" in \
+        again.load_error and "params.parm:2" in again.load_error
+    user.unlink()  # a crash between keeping the backup and writing the new file
+    assert ParamService(ParamSet(), user, lambda p: None).params["MIS_SPEED"] == 0.3

@@ -51,12 +51,22 @@ class ParamService:
         self.index = {n: i for i, n in enumerate(self.names)}
         self.params = base.copy()
         self.load_error: str | None = None
-        if user_file is not None and user_file.exists():
+        if user_file is not None and (user_file.exists() or self._backup.exists()):
             try:
                 self.params = load_parm(user_file, self.params)
-            except ParamFileError as exc:
+            except ParamFileError as exc:  # corrupt or half-written: the last good copy
                 self.load_error = str(exc)
+                try:
+                    self.params = load_parm(self._backup, self.params)
+                    self.load_error += f"; using the last good copy {self._backup.name}"
+                except ParamFileError:
+                    self.load_error += "; no usable backup: using the defaults and --params files"
         self._queue: list[int] = []
+
+    @property
+    def _backup(self) -> Path:
+        assert self.user_file is not None
+        return self.user_file.with_name(self.user_file.name + ".bak")
 
     @property
     def count(self) -> int:
@@ -108,6 +118,12 @@ class ParamService:
         changed = [n for n in self.names if self.params[n] != self.base[n]]
         try:
             self.user_file.parent.mkdir(parents=True, exist_ok=True)
+            if self.user_file.exists():
+                try:  # keep the current file as the last good copy, if it is good
+                    load_parm(self.user_file, self.base)
+                    os.replace(self.user_file, self._backup)
+                except ParamFileError:
+                    pass
             save_parm(self.user_file, self.params, header="uuv-autopilot: parameters set over "
                       "MAVLink (differences from the defaults and --params files)", names=changed)
         except OSError as exc:
