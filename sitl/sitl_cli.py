@@ -21,6 +21,7 @@ from autopilot.links.can_node import CanNode
 from autopilot.links.csv_log import CsvLogWriter
 from autopilot.links.parm_file import ParamFileError
 from autopilot.vehicle.param_registry import ParamError, ParamSet
+from sitl.can_faults import FaultSpec, FaultSpecError, FaultyIO
 from sitl.plant_runner import SimulationDiverged
 from sitl.sitl_process import SitlProcess
 
@@ -44,6 +45,9 @@ def build_parser() -> ArgumentParser:
     ap.add_argument("--log", metavar="CSV", help="plant-side run log (CSV schema of uuv-sim)")
     ap.add_argument("--can-log", metavar="FILE",
                     help="record every CAN frame (python-can format by extension; .log = candump)")
+    ap.add_argument("--can-faults", metavar="SPEC",
+                    help="test aid: a faulty bus on the SITL's transmit side, e.g. "
+                    "loss=0.1,dup=0.02,reorder=0.02,junk=0.01,seed=1 (sitl/can_faults.py)")
     return ap
 
 
@@ -66,9 +70,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         params = resolve(args)
     except (ParamError, ParamFileError) as exc:
         fail(PROG, str(exc))
+    faults = None
+    if args.can_faults:
+        try:
+            faults = FaultSpec.parse(args.can_faults)
+        except FaultSpecError as exc:
+            fail(PROG, str(exc))
     bus, listeners = open_can(PROG, args)
     node = CanNode(bus, {int(params["CAN_NODE_NAV"]), int(params["CAN_NODE_ESC"])},
                    fd=args.can_fd, listeners=listeners)
+    faulty = None
+    if faults is not None:
+        faulty = FaultyIO(node.io, faults)
+        node.io = faulty  # type: ignore[assignment]
     log = CsvLogWriter(args.log) if args.log else None
     proc = SitlProcess(params, node, args.speedup, args.duration, log, args.start_timeout,
                        say=lambda m: print(f"{PROG}: {m}", flush=True))
@@ -98,6 +112,8 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"{report.lockstep_misses}, overruns {report.overruns}, ESC timeouts "
           f"{report.esc_timeouts}, frames rx {st.frames} bad {st.error_total}"
           + (f" {dict(sorted(st.errors.items()))}" if st.errors else ""), flush=True)
+    if faulty is not None:
+        print(f"{PROG}: injected faults: {faulty.counts}", flush=True)
     return code
 
 

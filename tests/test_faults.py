@@ -121,3 +121,49 @@ def test_gcs_heartbeat_lost_surfaces(stack) -> None:
                for t in gcs.texts), gcs.texts
     gcs.beat()
     gcs.wait_text("Failsafe GCS cleared: ground-station heartbeat back", 5)
+
+
+def test_control_continues_through_a_faulty_bus(stack) -> None:
+    """10 % frame loss, 5 % duplicates, 5 % reordered, 2 % junk (unknown types, transfers that
+    never end) on everything the SITL sends. A classic-CAN navigation solution is 13 frames; it
+    arrives whole only if none is lost (0.9^13), none swapped (0.95^13) and no junk start frame
+    cuts in (0.98^13): 0.254 x 0.513 x 0.769 = 10 % (duplicates are dropped harmlessly). So
+    control runs at about 10 Hz instead of 100, and must still hold."""
+    s, gcs = stack(sitl=False)
+    s.start_sitl(2.0, "--can-faults", "loss=0.1,dup=0.05,reorder=0.05,junk=0.02,seed=3")
+    s.ap.wait_for("ESC status healthy")  # type: ignore[union-attr]
+    s.ap.wait_for("navigation healthy")  # type: ignore[union-attr]
+    guided_armed_here(gcs)
+    start = gcs.recv("LOCAL_POSITION_NED")
+    gcs.mav.set_position_target_local_ned_send(0, 1, 1, ml.MAV_FRAME_LOCAL_NED, 0b110111111000,
+                                               start.x, start.y, 0.5, 0, 0, 0, 0, 0, 0, 0, 0)
+    # the same settling the clean bus gives (test_mavlink_guided.dive_to): within 1 cm, at rest
+    gcs.recv("LOCAL_POSITION_NED", 40, cond=lambda m: abs(m.z - 0.5) < 0.01
+             and abs(m.vx) + abs(m.vy) + abs(m.vz) < 0.01)
+    hb = gcs.heartbeat()
+    assert hb.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED  # no navigation failsafe on the way
+    s.sitl.stop()  # type: ignore[union-attr]
+    s.ap.stop()  # type: ignore[union-attr]
+    counts = s.sitl.wait_for("injected faults")  # type: ignore[union-attr]
+    bad = s.ap.wait_for("bad frames ignored")  # type: ignore[union-attr]
+    assert "'lost'" in counts and "'junk'" in counts
+    for kind in ("duplicate_frame", "unknown_type", "missing_start", "toggle"):
+        assert kind in s.ap.output, bad  # type: ignore[union-attr]
+    samples = int(s.ap.wait_for("stopped after").split("after ")[1].split()[0])  # type: ignore[union-attr]
+    steps = int(s.sitl.wait_for("simulated").split(" steps")[0].rsplit(" ", 1)[1])  # type: ignore[union-attr]
+    assert 0.06 < samples / steps < 0.16, (samples, steps)  # about 10 % arrive whole
+
+
+def guided_armed_here(gcs: Gcs) -> None:
+    assert gcs.command(ml.MAV_CMD_DO_SET_MODE, 1, GUIDED, 0).result == 0
+    assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+
+
+def test_bad_fault_spec_is_a_one_line_error() -> None:
+    from tests.conftest import run_cli
+
+    r = run_cli("uuv-sitl", "--can-faults", "loss=2")
+    assert r.returncode == 2
+    assert r.stderr.strip() == "uuv-sitl: error: --can-faults: loss 2 is not a probability (0 ... 1)"
+    r = run_cli("uuv-sitl", "--can-faults", "drop=0.1")
+    assert r.returncode == 2 and "NAME one of loss, dup, reorder, junk, seed" in r.stderr
