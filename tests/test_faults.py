@@ -164,6 +164,7 @@ def test_bad_fault_spec_is_a_one_line_error() -> None:
 
     r = run_cli("uuv-sitl", "--can-faults", "loss=2")
     assert r.returncode == 2
-    assert r.stderr.strip() == "uuv-sitl: error: --can-faults: loss 2 is not a probability (0 ... 1)"
+    assert r.stderr.strip() == ("uuv-sitl: error: --can-faults: loss 2 is not a probability "
+                                "(0 ... 1)")
     r = run_cli("uuv-sitl", "--can-faults", "drop=0.1")
     assert r.returncode == 2 and "NAME one of loss, dup, reorder, junk, seed" in r.stderr
