@@ -91,3 +91,67 @@ def test_mavlink_fuzz_against_the_flying_vehicle(stack) -> None:
           f"tracking error max {err.max() * 1000:.1f} mm while armed; "
           f"{len(refusals)} refusals reported, e.g. {refusals[0]!r}")
     assert err.max() < 0.02
+
+
+def test_flooding_ground_station_does_not_disturb_lockstep_control(stack) -> None:
+    """5,000 MAVLink messages a second (parameter reads, heartbeats, commands, setpoints that
+    hold the pose, TIMESYNC) while the vehicle flies in lockstep: no step may miss its
+    deadline and the control latency keeps the performance target (p99 <= 2 ms)."""
+    import threading
+
+    from autopilot.links.mavlink.endpoints import mavlink as m
+
+    s, gcs = stack(sitl=False)
+    s.start_sitl(0.0)  # lockstep: every step waits for the autopilot's answer
+    s.ap.wait_for("ESC status healthy")  # type: ignore[union-attr]
+    guided_armed(gcs)
+    here = gcs.recv("LOCAL_POSITION_NED")
+    enc = m.MAVLink(None, srcSystem=254, srcComponent=190)
+    burst = [bytes(msg.pack(enc)) for msg in (
+        m.MAVLink_param_request_read_message(1, 1, b"MIS_SPEED", -1),
+        m.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3),
+        m.MAVLink_command_long_message(1, 1, 512, 0, 33, 0, 0, 0, 0, 0, 0),
+        m.MAVLink_set_position_target_local_ned_message(
+            0, 1, 1, 1, 0b110111111000, here.x, here.y, 0.3, 0, 0, 0, 0, 0, 0, 0, 0),
+        m.MAVLink_timesync_message(0, 12345),
+    )]
+    stop = threading.Event()
+    sent = [0]
+
+    def flood() -> None:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.setblocking(False)
+        t_next = time.monotonic()
+        while not stop.is_set():
+            for _ in range(25):  # 25 every 5 ms = 5,000/s
+                try:
+                    sock.sendto(burst[sent[0] % len(burst)], ("127.0.0.1", s.port))
+                except BlockingIOError:
+                    pass
+                sent[0] += 1
+            try:
+                while sock.recv(65535):
+                    pass
+            except BlockingIOError:
+                pass
+            t_next += 0.005
+            time.sleep(max(0.0, t_next - time.monotonic()))
+        sock.close()
+
+    th = threading.Thread(target=flood)
+    t0 = time.monotonic()
+    th.start()
+    time.sleep(5.0)
+    stop.set()
+    th.join()
+    rate = sent[0] / (time.monotonic() - t0)
+    s.sitl.stop()  # type: ignore[union-attr]
+    s.ap.stop()  # type: ignore[union-attr]
+    report = s.sitl.wait_for("simulated")  # type: ignore[union-attr]
+    latency = s.ap.wait_for("control latency")  # type: ignore[union-attr]
+    p99 = float(latency.split("p99 ")[1].split(" ms")[0])
+    print(f"\nflood: {sent[0]} messages at {rate:.0f}/s; {report.split(': ', 1)[1]}; "
+          f"autopilot {latency.split('commands, ')[1]}")
+    assert rate > 4500
+    assert "lockstep misses 0," in report
+    assert p99 <= 2.0
