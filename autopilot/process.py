@@ -179,6 +179,9 @@ def build_parser() -> ArgumentParser:
                     help="MAVLink endpoint, pymavlink style (udpout:, udpin:, tcpin:, tcp:, "
                     "serial DEVICE,BAUD); repeatable. Default: udpout:127.0.0.1:14550 and "
                     "udpout:127.0.0.1:14540")
+    ap.add_argument("--mavlink-secure", action="append", metavar="URL",
+                    help="an endpoint trusted to set up MAVLink signing (SETUP_SIGNING) and "
+                    "exempt from it: a cable or a link you trust; repeatable")
     ap.add_argument("--no-mavlink", action="store_true", help="no MAVLink endpoints at all")
     ap.add_argument("--tlog", metavar="FILE", help="record all MAVLink traffic (.tlog)")
     ap.add_argument("--param-file", metavar="FILE",
@@ -234,12 +237,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.no_mavlink:
         try:
             tlog = TlogWriter(args.tlog) if args.tlog else None
-            endpoints = Endpoints(args.mavlink or list(DEFAULT_URLS),
+            urls = list(args.mavlink or DEFAULT_URLS)
+            secure = frozenset(range(len(urls), len(urls) + len(args.mavlink_secure or [])))
+            endpoints = Endpoints(urls + list(args.mavlink_secure or []),
                                   int(params["SYSID_THISMAV"]), tlog=tlog)
         except (EndpointError, OSError) as exc:
             fail(PROG, str(exc))
         server = MavlinkServer(endpoints, vehicle, service, lambda: proc.escs, store,
-                               say=lambda m: print(f"{PROG}: {m}", flush=True))
+                               say=lambda m: print(f"{PROG}: {m}", flush=True), secure=secure,
+                               signing_file=state_dir / "signing.json" if state_dir else None)
         if why_started != "started":
             server.boot_texts.append(why_started)  # to every ground station that connects
     node = CanNode(bus, {int(params["CAN_NODE_AP"])}, fd=args.can_fd, listeners=listeners)
@@ -262,6 +268,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             log.close()
         node.close()
         if server is not None:
+            server.signing.save()  # the timestamp, so a restart never reuses one
             server.ep.close()
         if marker is not None:
             marker.stop(reboot=proc.reboot)

@@ -155,7 +155,7 @@ class Endpoints:
                     self.rx_errors += 1
                     continue
                 peer = getattr(c, "uuv_last_sender", None)
-                if self.tlog is not None:
+                if self.tlog is not None and msg.get_type() != "SETUP_SIGNING":  # a secret
                     self.tlog.write(msg.get_msgbuf())
                 out.append((msg, Origin(i, peer)))
         return out

@@ -12,6 +12,7 @@ import math
 import struct
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -24,6 +25,7 @@ from autopilot.links.mavlink.endpoints import Origin as Sender
 from autopilot.links.mavlink.endpoints import mavlink as m
 from autopilot.links.mavlink.mission_protocol import MissionProtocol
 from autopilot.links.mavlink.params import ParamService, decode_id
+from autopilot.links.mavlink.signing import Signing
 from autopilot.links.mission_file import MissionStore
 from autopilot.vehicle.modes import (
     CLOSED_LOOP,
@@ -77,7 +79,9 @@ MIN_INTERVAL = 0.005  # s: no stream faster than 200 Hz, whatever is asked
 class MavlinkServer:
     def __init__(self, endpoints: Endpoints, vehicle: Vehicle, params: ParamService,
                  esc_status: Callable[[], dict[int, Any]], store: MissionStore | None = None,
-                 say: Callable[[str], None] = print) -> None:
+                 say: Callable[[str], None] = print, secure: frozenset[int] = frozenset(),
+                 signing_file: Path | None = None) -> None:
+        """``secure``: indexes of the endpoints that may set up signing."""
         self.ep = endpoints
         self.vehicle = vehicle
         self.params = params
@@ -116,6 +120,8 @@ class MavlinkServer:
         }
         self.missions = MissionProtocol(endpoints, vehicle, store, self.statustext)
         self._handlers.update(self.missions.handlers)
+        self.signing = Signing(endpoints, set(secure), signing_file, self.statustext, say)
+        self._handlers["SETUP_SIGNING"] = self.signing.on_setup_signing
 
     @property
     def origin(self) -> Origin:
@@ -522,6 +528,7 @@ class MavlinkServer:
                 for msg in msgs:
                     self.ep.broadcast(msg)
         self.missions.service(wall)
+        self.signing.service(wall)
         if wall >= self._param_next:
             for name in self.params.next_batch():
                 self.ep.broadcast(self.params.value_msg(name))
