@@ -8,6 +8,7 @@ which is how a lockstep SITL recognises the answer (a plain incrementing ID to a
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
 import time
@@ -117,6 +118,12 @@ class AutopilotProcess:
         next_status = time.monotonic()
         next_health = next_status
         next_service = next_status
+        # everything built so far lives for the whole run: keep it out of the cyclic garbage
+        # collector, and collect rarely, so a collection never stalls a control step (a full
+        # collection of the start-up heap takes milliseconds; the loop allocates no cycles)
+        gc.collect()
+        gc.freeze()
+        gc.set_threshold(100_000, 50, 1000)
         self.systemd.notify("READY=1")
         while not self.stop_requested:
             for r in self.node.poll(POLL):
@@ -188,6 +195,9 @@ def build_parser() -> ArgumentParser:
                     help="user parameter file: loaded over --params, written by PARAM_SET and "
                     "PREFLIGHT_STORAGE (default ~/.local/state/uuv-autopilot/params.parm; "
                     "'none' for no persistence)")
+    ap.add_argument("--realtime", type=int, metavar="PRIO",
+                    help="run the control loop under SCHED_FIFO at this priority (1-99), as the "
+                    "systemd unit does; needs CAP_SYS_NICE (a warning otherwise)")
     ap.add_argument("--mission-file", metavar="FILE",
                     help="where the accepted mission is kept across restarts (default "
                     "~/.local/state/uuv-autopilot/mission.json; 'none' for no persistence)")
@@ -259,6 +269,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         proc.stop_requested = True
 
     on_stop_signals(stop)
+    if args.realtime is not None:
+        if not 1 <= args.realtime <= 99:
+            fail(PROG, f"--realtime must be a priority 1 ... 99, got {args.realtime}")
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.realtime))
+            print(f"{PROG}: control loop under SCHED_FIFO priority {args.realtime}", flush=True)
+        except (PermissionError, OSError) as exc:
+            print(f"{PROG}: warning: --realtime refused by the system ({exc.strerror}); "
+                  "running with normal scheduling", flush=True)
     print(f"{PROG}: node {proc.node_id} on {node.channel}, {args.controller}, trajectory "
           f"{args.trajectory}, {'armed' if vehicle.armed else 'disarmed'}", flush=True)
     try:

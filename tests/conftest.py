@@ -109,3 +109,20 @@ def stack(tmp_path: Path) -> Iterator[Callable[..., tuple[Stack, Gcs]]]:
         c.close()
     for p in procs:
         p.kill()
+
+
+# -- the reliability suite's figures, printed at the end of the run --------------------------
+FIGURES: list[str] = []
+
+
+@pytest.fixture
+def figure() -> Callable[[str], None]:
+    """Record a measured figure (failsafe reaction time, cases tried, ...) for the summary."""
+    return FIGURES.append
+
+
+def pytest_terminal_summary(terminalreporter: Any) -> None:
+    if FIGURES:
+        terminalreporter.section("reliability figures")
+        for line in FIGURES:
+            terminalreporter.write_line(line)

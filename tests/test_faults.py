@@ -26,7 +26,7 @@ def sitl_with_short_lockstep_wait(s, log) -> None:
     s.ap.wait_for("ESC status healthy")
 
 
-def test_kill_9_autopilot_in_auto_then_restart(stack) -> None:
+def test_kill_9_autopilot_in_auto_then_restart(stack, figure) -> None:
     s, gcs = stack(sitl=False)
     sitl_with_short_lockstep_wait(s, s.tmp / "sitl.csv")
     mission = [local_wp(0, 0.0, 0.0, 1.0), local_wp(1, 4.0, 0.0, 1.0)]
@@ -50,6 +50,9 @@ def test_kill_9_autopilot_in_auto_then_restart(stack) -> None:
     # after the last command the ESCs held it (no new one) and then stopped: all zero within
     # their timeout, 25 steps, and zero from then on
     held = last_cmd - np.flatnonzero(np.any(np.diff(T[: last_cmd + 1], axis=0) != 0, axis=1))[-1]
+    figure(f"kill -9 of the autopilot in AUTO: the SITL's ESCs held the last command {held} "
+           f"steps ({held * 0.01:.2f} s simulated, ESC_TIMEOUT 0.25 s), then stopped; restart: "
+           "disarmed, mission and parameters intact")
     assert held <= ESC_TIMEOUT_STEPS + 1
     assert np.all(T[last_cmd + 1:] == 0) and len(T) - last_cmd > 10, s.sitl.output  # type: ignore[union-attr]
     assert "ESC timeouts 6" in s.sitl.output  # type: ignore[union-attr]
@@ -68,7 +71,7 @@ def test_kill_9_autopilot_in_auto_then_restart(stack) -> None:
     c.close()
 
 
-def test_kill_9_sitl_raises_the_navigation_failsafe(stack) -> None:
+def test_kill_9_sitl_raises_the_navigation_failsafe(stack, figure) -> None:
     s, gcs = stack(speedup=4.0)
     assert gcs.command(ml.MAV_CMD_DO_SET_MODE, 1, GUIDED, 0).result == 0
     assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
@@ -78,8 +81,11 @@ def test_kill_9_sitl_raises_the_navigation_failsafe(stack) -> None:
     text = gcs.wait_text("Failsafe navigation", 5)
     assert "no valid solution for 0.5 s: disarming" in text
     gcs.heartbeat(cond=lambda m: not m.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED)
+    reaction = time.monotonic() - t0
+    figure(f"navigation failsafe (kill -9 of the SITL): STATUSTEXT and disarmed {reaction:.2f} s "
+           "after the kill (FS_NAV_TMO 0.5 s)")
     # FS_NAV_TMO 0.5 s plus at most one health period (0.1 s) and the link's latency
-    assert time.monotonic() - t0 < 2.0
+    assert reaction < 2.0
     # and it keeps serving MAVLink: heartbeats, parameters, commands
     gcs.heartbeat()
     gcs.mav.param_request_read_send(1, 1, b"FS_NAV_TMO", -1)
@@ -101,7 +107,7 @@ def silent_recv(gcs: Gcs, kind: str, timeout: float, cond) -> object:  # noqa: A
     raise AssertionError(f"no {kind} within {timeout} s")
 
 
-def test_gcs_heartbeat_lost_surfaces(stack) -> None:
+def test_gcs_heartbeat_lost_surfaces(stack, figure) -> None:
     s, gcs = stack(speedup=1.0)
     for name, value in ((b"FS_GCS_ENABLE", 4.0), (b"FS_GCS_TIMEOUT", 1.5)):
         gcs.mav.param_set_send(1, 1, name, value, ml.MAV_PARAM_TYPE_REAL32)
@@ -113,6 +119,8 @@ def test_gcs_heartbeat_lost_surfaces(stack) -> None:
     hb = silent_recv(gcs, "HEARTBEAT", 6, lambda m: m.get_srcComponent() == 1
                      and m.custom_mode == SURFACE)
     elapsed = time.monotonic() - t0
+    figure(f"GCS failsafe: SURFACE {elapsed:.2f} s after the last heartbeat (FS_GCS_TIMEOUT "
+           "1.5 s)")
     assert 1.5 <= elapsed < 3.0  # FS_GCS_TIMEOUT + one health period + a heartbeat period
     assert hb.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED  # surfacing, not disarmed
     if not any("Failsafe GCS" in t for t in gcs.texts):  # (read while waiting, or still due)
@@ -123,7 +131,7 @@ def test_gcs_heartbeat_lost_surfaces(stack) -> None:
     gcs.wait_text("Failsafe GCS cleared: ground-station heartbeat back", 5)
 
 
-def test_control_continues_through_a_faulty_bus(stack) -> None:
+def test_control_continues_through_a_faulty_bus(stack, figure) -> None:
     """10 % frame loss, 5 % duplicates, 5 % reordered, 2 % junk (unknown types, transfers that
     never end) on everything the SITL sends. A classic-CAN navigation solution is 13 frames; it
     arrives whole only if none is lost (0.9^13), none swapped (0.95^13) and no junk start frame
@@ -151,6 +159,8 @@ def test_control_continues_through_a_faulty_bus(stack) -> None:
         assert kind in s.ap.output, bad  # type: ignore[union-attr]
     samples = int(s.ap.wait_for("stopped after").split("after ")[1].split()[0])  # type: ignore[union-attr]
     steps = int(s.sitl.wait_for("simulated").split(" steps")[0].rsplit(" ", 1)[1])  # type: ignore[union-attr]
+    figure(f"faulty CAN bus (10 % loss, 5 % dup, 5 % reorder, 2 % junk): {samples} of {steps} "
+           "navigation solutions whole, depth step settled within 1 cm, still armed")
     assert 0.06 < samples / steps < 0.16, (samples, steps)  # about 10 % arrive whole
 
 

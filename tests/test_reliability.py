@@ -23,7 +23,7 @@ CASES = int(os.environ.get("UUV_FUZZ_CASES", "4000"))
 SEED = int(os.environ.get("UUV_FUZZ_SEED", "1"))
 
 
-def test_mavlink_fuzz_against_the_flying_vehicle(stack) -> None:
+def test_mavlink_fuzz_against_the_flying_vehicle(stack, figure) -> None:
     s, gcs = stack(speedup=2.0)
     mission = [local_wp(0, 0.0, 0.0, 0.5), local_wp(1, 1.0, 0.0, 0.5)]
     c = client(s.port)
@@ -85,7 +85,7 @@ def test_mavlink_fuzz_against_the_flying_vehicle(stack) -> None:
                          axis=1)
     t = log["t"][armed]
     err = err[t >= t[0] + 5.0]  # after the reaching phase (see test_mission_flight)
-    print(f"\nreliability: {CASES} hostile datagrams in {fuzz_s:.1f} s "
+    figure(f"MAVLink fuzz: {CASES} hostile datagrams in {fuzz_s:.1f} s "
           f"({', '.join(f'{k} {n}' for k, n in sorted(kinds.items()))}); crashes 0; "
           f"parameters and mission lost 0; heartbeat {beat_after:.2f} s after the burst; "
           f"tracking error max {err.max() * 1000:.1f} mm while armed; "
@@ -93,7 +93,7 @@ def test_mavlink_fuzz_against_the_flying_vehicle(stack) -> None:
     assert err.max() < 0.02
 
 
-def test_flooding_ground_station_does_not_disturb_lockstep_control(stack) -> None:
+def test_flooding_ground_station_does_not_disturb_lockstep_control(stack, figure) -> None:
     """5,000 MAVLink messages a second (parameter reads, heartbeats, commands, setpoints that
     hold the pose, TIMESYNC) while the vehicle flies in lockstep: no step may miss its
     deadline and the control latency keeps the performance target (p99 <= 2 ms)."""
@@ -102,6 +102,13 @@ def test_flooding_ground_station_does_not_disturb_lockstep_control(stack) -> Non
     from autopilot.links.mavlink.endpoints import mavlink as m
 
     s, gcs = stack(sitl=False)
+    # the autopilot scheduled as deployed (tools/systemd: SCHED_FIFO): on this 2-core machine
+    # the lockstep SITL busy-waits on one core and the flood shares the other; with normal
+    # scheduling the measured p99 varied from 1.6 to 3.0 ms between runs (preemption, not
+    # work: p50 stays near 0.6 ms)
+    s.ap.stop()  # type: ignore[union-attr]
+    s.start_autopilot("--realtime", "10")
+    gcs.connect()
     s.start_sitl(0.0)  # lockstep: every step waits for the autopilot's answer
     s.ap.wait_for("ESC status healthy")  # type: ignore[union-attr]
     guided_armed(gcs)
@@ -150,8 +157,9 @@ def test_flooding_ground_station_does_not_disturb_lockstep_control(stack) -> Non
     report = s.sitl.wait_for("simulated")  # type: ignore[union-attr]
     latency = s.ap.wait_for("control latency")  # type: ignore[union-attr]
     p99 = float(latency.split("p99 ")[1].split(" ms")[0])
-    print(f"\nflood: {sent[0]} messages at {rate:.0f}/s; {report.split(': ', 1)[1]}; "
+    figure(f"flood: {sent[0]} messages at {rate:.0f}/s; {report.split(': ', 1)[1]}; "
           f"autopilot {latency.split('commands, ')[1]}")
+    assert "SCHED_FIFO" in s.ap.output, "the test needs CAP_SYS_NICE"  # type: ignore[union-attr]
     assert rate > 4500
     assert "lockstep misses 0," in report
     assert p99 <= 2.0
