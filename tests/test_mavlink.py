@@ -164,7 +164,11 @@ def test_arming_checks_and_force(stack) -> None:
     assert "navigation not healthy" in gcs.wait_text("Arm:")
     assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1, 21196).result == \
         ml.MAV_RESULT_ACCEPTED
-    assert gcs.heartbeat(cond=lambda m: m.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED)
+    gcs.wait_text("armed (forced)")
+    # forcing skips the checks, not the failsafes (as ArduPilot): with no navigation at all the
+    # navigation failsafe disarms at the next health check
+    assert "disarming" in gcs.wait_text("Failsafe navigation")
+    assert gcs.heartbeat(cond=lambda m: not m.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED)
     assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == ml.MAV_RESULT_ACCEPTED
     # modes needing navigation are refused with the reason
     ack = gcs.command(ml.MAV_CMD_DO_SET_MODE, 1, ArduSubGuided, 0)

@@ -47,7 +47,9 @@ def fast_position(gcs: Gcs) -> None:
 
 
 def test_auto_flies_every_item_in_order(stack) -> None:
-    s, gcs = stack(speedup=8.0)
+    # lockstep (speed-up 0): every step waits for the autopilot's answer, so the thrust log is
+    # the controller's, not the timing of a loaded machine (paced mode holds a late command)
+    s, gcs = stack(speedup=0.0)
     c = client(s.port)
     c.upload(SQUARE)
     c.close()
@@ -83,8 +85,8 @@ def test_auto_flies_every_item_in_order(stack) -> None:
     # which shows legs join at rest, without steps in position or velocity
     ref = np.stack([log[f"{a}_d"][armed] for a in ("x", "y", "z")], axis=1)
     assert np.abs(np.diff(ref, axis=0)).max() <= 0.5 * 0.01 + 1e-9
-    # and the tracking error stays at millimetres all the way (currents off; measured max
-    # 4.8 mm, RMS 1.4 mm) once the sliding surfaces are reached: the first 5 s after arming
+    # and the tracking error stays at millimetres all the way (currents off; measured in
+    # lockstep: max 2.7 mm, RMS 1.4 mm) once the sliding surfaces are reached: the first 5 s after arming
     # are left out (reaching time 3.5 s in the paper scenario; a vehicle armed while it bobs
     # at the surface starts up to 16 mm off its at-rest reference)
     t = log["t"][armed]
@@ -92,7 +94,7 @@ def test_auto_flies_every_item_in_order(stack) -> None:
     err = np.linalg.norm(pos - ref, axis=1)[t >= t[0] + 5.0]
     assert err.max() < 0.01, err.max()
     # no thrust spike at waypoints: per step every thruster changes by well under 1 N
-    # (measured 0.22 N at most; a position step of 1 m would saturate a thruster, 35 N)
+    # (measured 0.21 N at most; a position step of 1 m would saturate a thruster, 35 N)
     thrust = np.stack([log[f"T{i}"][armed] for i in range(1, 7)], axis=1)
     assert np.abs(np.diff(thrust, axis=0)).max() < 0.5
 

@@ -278,7 +278,9 @@ def test_autopilot_answers_each_sample_and_refuses_bad_ones(procs: list[Proc]) -
     from autopilot.links.can_node import CanNode
     from autopilot.vehicle import config
 
-    ap = autopilot(procs, "--arm-on-start", "--trajectory", "hold")
+    # The test plays the navigation source only: with no ESCs on the bus the ESC failsafe
+    # (disarm by default) would stop the vehicle 0.1 s after arming, so it only warns here.
+    ap = autopilot(procs, "--arm-on-start", "--trajectory", "hold", "--set", "FS_ESC_ACTION=1")
     geom = config.thruster_geometry(ParamSet())
     expected = command_from_thrust(geom.B_inv @ np.array([0, 0, 9.56, 0, 0, 0]), 35.0)
     node = CanNode(open_bus(), {20})
