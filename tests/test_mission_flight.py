@@ -86,9 +86,9 @@ def test_auto_flies_every_item_in_order(stack) -> None:
     ref = np.stack([log[f"{a}_d"][armed] for a in ("x", "y", "z")], axis=1)
     assert np.abs(np.diff(ref, axis=0)).max() <= 0.5 * 0.01 + 1e-9
     # and the tracking error stays at millimetres all the way (currents off; measured in
-    # lockstep: max 2.7 mm, RMS 1.4 mm) once the sliding surfaces are reached: the first 5 s after arming
-    # are left out (reaching time 3.5 s in the paper scenario; a vehicle armed while it bobs
-    # at the surface starts up to 16 mm off its at-rest reference)
+    # lockstep: max 2.7 mm, RMS 1.4 mm) once the sliding surfaces are reached: the first 5 s
+    # after arming are left out (reaching time 3.5 s in the paper scenario; a vehicle armed
+    # while it bobs at the surface starts up to 16 mm off its at-rest reference)
     t = log["t"][armed]
     pos = np.stack([log[a][armed] for a in ("x", "y", "z")], axis=1)
     err = np.linalg.norm(pos - ref, axis=1)[t >= t[0] + 5.0]
