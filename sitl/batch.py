@@ -60,12 +60,42 @@ def batch_refusal(params: ParamSet) -> str | None:
     return None
 
 
+def _batch_compiled(params: ParamSet, seeds: Sequence[int], duration: float, scenario: str,
+                    progress: Callable[[int], None] | None) -> BatchResult:
+    """The compiled kernel run by run (the same metrics; runs are independent)."""
+    from sitl import kernel
+
+    n = int(round(duration / params["SIM_DT"]))
+    consts = kernel.constants(params)
+    rows = []
+    for j, seed in enumerate(seeds):
+        done, m, _ = kernel.run_one(params, n, scenario, int(seed), np.zeros(6), np.zeros(6),
+                                    log=False, consts=consts)
+        if done < n:
+            m = np.full(kernel.N_METRICS, np.nan)
+        rows.append(m)
+        if progress is not None:
+            progress((j + 1) * n // len(seeds) - 1)
+    M = np.array(rows).reshape(len(seeds), kernel.N_METRICS)
+    return BatchResult(seeds=np.asarray(seeds), rmse_pos=M[:, 0], max_pos_err=M[:, 1],
+                       max_att_err=M[:, 2:5], reach_time=M[:, 5], sat_fraction=M[:, 6],
+                       chattering=M[:, 7], mean_sq_thrust=M[:, 8], peak_disturbance=M[:, 9:15],
+                       exceeded_authority=M[:, 15] > 0.5, final_eta=M[:, 16:22])
+
+
 def simulate_batch(params: ParamSet, seeds: Sequence[int], duration: float,
                    scenario: str = "paper-helix",
-                   progress: Callable[[int], None] | None = None) -> BatchResult:
+                   progress: Callable[[int], None] | None = None,
+                   compiled: bool = True) -> BatchResult:
+    """All runs together; ``compiled`` (default): the compiled kernel run by run when it
+    covers the configuration, else the vectorised Python batch below."""
     why = batch_refusal(params)
     if why is not None:
         raise ValueError(why)
+    from sitl import kernel
+
+    if compiled and kernel.supported(params, "antsmc", scenario):
+        return _batch_compiled(params, seeds, duration, scenario, progress)
     dt = params["SIM_DT"]
     n = int(round(duration / dt))
     N = len(seeds)

@@ -49,7 +49,9 @@ def build_parser() -> ArgumentParser:
     ap.add_argument("--runs-plot", metavar="PNG", help="distribution plot of --runs")
     ap.add_argument("--reference", action="store_true",
                     help="run the readable numpy reference implementation instead of the "
-                    "scalar fast path (same equations, slower)")
+                    "compiled kernel or the scalar fast path (same equations, slower)")
+    ap.add_argument("--python", action="store_true",
+                    help="the Python scalar fast path instead of the compiled kernel")
     return ap
 
 
@@ -110,7 +112,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                    f"({params['SIM_DT']:g} s)")
     try:
         result = simulate(params, args.duration, args.controller, args.scenario,
-                          fast=not args.reference)
+                          fast=not args.reference,
+                          compiled=not (args.reference or args.python))
     except SimulationDiverged as exc:
         fail(PROG, f"simulation diverged: {exc}", code=1)
     metrics = result_metrics(params, result)

@@ -45,12 +45,18 @@ def simulate(
     eta0: Vec | None = None,
     nu0: Vec | None = None,
     fast: bool = True,
+    compiled: bool = False,
 ) -> SimResult:
     """Run one simulation of ``duration`` seconds at the step SIM_DT.
 
     ``fast`` uses the scalar paths (``autopilot.core.scalar``); False runs the readable numpy
-    reference implementation of every equation.
+    reference implementation of every equation. ``compiled`` runs the compiled kernel
+    (``sitl/kernel.py``) when it covers the configuration, else the ``fast`` choice.
     """
+    from sitl import kernel
+
+    if compiled and kernel.supported(params, controller, scenario):
+        return _simulate_compiled(params, duration, scenario, eta0, nu0)
     plant = PlantRunner(params, eta0, nu0, fast)
     n = int(round(duration / plant.dt))
     if n < 1:
@@ -73,3 +79,20 @@ def simulate(
         plant.step(c.thrust)
     return SimResult(t=np.arange(n) * plant.dt, saturated=sat_log, vc_ned=vc_log, dt=plant.dt,
                      controller=controller, seed=plant.seed, **out)
+
+
+def _simulate_compiled(params: ParamSet, duration: float, scenario: str, eta0: Vec | None,
+                       nu0: Vec | None) -> SimResult:
+    from sitl import kernel
+
+    dt = params["SIM_DT"]
+    n = int(round(duration / dt))
+    if n < 1:
+        raise ValueError(f"duration {duration:g} s is shorter than one step of {dt:g} s")
+    e0 = np.zeros(6) if eta0 is None else np.asarray(eta0, dtype=float)
+    n0 = np.zeros(6) if nu0 is None else np.asarray(nu0, dtype=float)
+    seed = int(params["SIM_SEED"])
+    done, _, logs = kernel.run_one(params, n, scenario, seed, e0, n0, log=True)
+    if done < n:
+        raise SimulationDiverged(f"state became non-finite at t = {done * dt:.2f} s")
+    return SimResult(t=np.arange(n) * dt, dt=dt, controller="antsmc", seed=seed, **logs)

@@ -36,14 +36,20 @@ def fmt(xs: list[float]) -> str:
     return f"{statistics.median(xs):.3f} s [{min(xs):.3f}, {max(xs):.3f}]"
 
 
-def in_process(repeat: int, dt: float = 0.01) -> tuple[list[float], list[float]]:
+def in_process(repeat: int, dt: float = 0.01, python: bool = True
+               ) -> tuple[list[float], list[float], list[float]]:
+    """(compiled kernel, Python scalar fast path, numpy reference) wall times."""
     from autopilot.vehicle.param_registry import ParamSet
     from sitl.simulation import simulate
 
     p = ParamSet({"SIM_DT": dt})
-    fast = timed(lambda: simulate(p, 100.0), repeat)
+    simulate(p, 1.0, compiled=True)  # load (or compile) the kernel outside the timing
+    compiled = timed(lambda: simulate(p, 100.0, compiled=True), repeat)
+    if not python:
+        return compiled, [], []
+    fast = timed(lambda: simulate(p, 100.0), max(1, repeat // 2))
     ref = timed(lambda: simulate(p, 100.0, fast=False), max(1, repeat // 2))
-    return fast, ref
+    return compiled, fast, ref
 
 
 def batch_child(n: int) -> None:
@@ -114,13 +120,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     r = args.repeat
     print(f"uuv-bench: {r} repetitions, median [min, max]")
-    fast, ref = in_process(r)
-    print(f"in-process paper-helix 100 s, dt 0.01 (10,000 steps): scalar fast path {fmt(fast)}"
-          f" = {100 / statistics.median(fast):.0f}x real time; numpy reference {fmt(ref)}; "
-          f"ratio {statistics.median(ref) / statistics.median(fast):.2f}x")
+    comp, fast, ref = in_process(r)
+    mc, mf, mr = (statistics.median(x) for x in (comp, fast, ref))
+    print(f"in-process paper-helix 100 s, dt 0.01 (10,000 steps): compiled kernel {fmt(comp)}"
+          f" = {100 / mc:,.0f}x real time; Python scalar fast path {fmt(fast)} ({mf / mc:.0f}x "
+          f"slower); numpy reference {fmt(ref)} ({mr / mc:.0f}x slower)")
     for dt in (0.02, 0.005):
-        t, _ = in_process(1, dt)
-        print(f"  step size {dt:g} s ({int(100 / dt)} steps): {t[0]:.3f} s")
+        t, _, _ = in_process(r, dt, python=False)
+        print(f"  step size {dt:g} s ({int(100 / dt)} steps): {fmt(t)}")
     sizes = (1, 10, 100) if args.quick else (1, 10, 100, 1000)
     for n in sizes:
         walls, rss = batch(n, r if n < 1000 else max(1, r - 1))
