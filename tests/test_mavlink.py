@@ -337,7 +337,13 @@ def test_mavsdk_session(stack) -> None:
         while time.monotonic() < end and not tel.health().is_local_position_ok:
             time.sleep(0.2)
         assert tel.health().is_local_position_ok
+        # health comes from SYS_STATUS; the position from GLOBAL_POSITION_INT (5 Hz), which may
+        # not have arrived yet: MAVSDK reports NaN until the first one
         pos = tel.position()
+        end = time.monotonic() + 5
+        while time.monotonic() < end and math.isnan(pos.latitude_deg):
+            time.sleep(0.1)
+            pos = tel.position()
         assert pos.latitude_deg == pytest.approx(25.6514, abs=1e-5)
         assert abs(tel.attitude_euler().roll_deg) < 1.0
         assert par.get_param_float("ASMC_K2_X") == pytest.approx(0.8, rel=1e-6)
