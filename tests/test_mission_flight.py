@@ -48,8 +48,11 @@ def fast_position(gcs: Gcs) -> None:
 
 def test_auto_flies_every_item_in_order(stack) -> None:
     # lockstep (speed-up 0): every step waits for the autopilot's answer, so the thrust log is
-    # the controller's, not the timing of a loaded machine (paced mode holds a late command)
-    s, gcs = stack(speedup=0.0)
+    # the controller's, not the timing of a loaded machine (paced mode holds a late command).
+    # A generous SITL_LS_TMO (5 s) so that not even a stalled moment makes a step go unanswered.
+    s, gcs = stack(sitl=False)
+    s.start_sitl(0.0, "--set", "SITL_LS_TMO=5")
+    s.ap.wait_for("ESC status healthy")  # type: ignore[union-attr]
     c = client(s.port)
     c.upload(SQUARE)
     c.close()
@@ -78,7 +81,9 @@ def test_auto_flies_every_item_in_order(stack) -> None:
     cur = gcs.recv("MISSION_CURRENT", 5, cond=lambda m: m.mission_state == 5)  # COMPLETE
     assert cur.seq == 7 and cur.total == 8
     gcs.wait_text("Mission complete", 5)
+    s.sitl.stop()  # type: ignore[union-attr]
     s.ap.stop()  # type: ignore[union-attr]
+    assert "lockstep misses 0," in s.sitl.wait_for("simulated")  # type: ignore[union-attr]
     log = read_csv(s.tmp / "ap.csv")
     armed = np.isfinite(log["x_d"])
     # the reference never jumps: per step (0.01 s) at most MIS_SPEED * dt plus float noise,

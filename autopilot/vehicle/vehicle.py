@@ -118,6 +118,7 @@ class Vehicle:
         self._need_reset = True
         self._surfaced = False
         self.failsafes: dict[str, str] = {}  # active: name -> reason
+        self._armed_wall: float | None = None  # first health check of this arming
         self.zero_command = False  # a failsafe wants zero thrust sent now (no nav to answer)
         self.origin = self._origin(params)
         self.mission = MissionRunner(Settings.from_params(params), self.origin, self._set_home)
@@ -200,6 +201,7 @@ class Vehicle:
         if why is not None:
             return why
         self.armed = True
+        self._armed_wall = None
         self._need_reset = True
         self.events.append("armed" + (" (forced)" if force else ""))
         return None
@@ -478,9 +480,14 @@ class Vehicle:
             h.esc_faulty.clear()  # an error seen while disarmed is reported, then re-judged
             return
         fs = self.fs
+        if self._armed_wall is None:
+            self._armed_wall = wall
         if not nav_ok:
             self._failsafe("navigation", DISARM, f"no valid solution for {fs.nav_timeout:g} s")
-        if not escs_ok or h.esc_faulty:
+        # ESCs that have not reported yet get FS_ESC_TMO from arming (the test aid
+        # --arm-on-start arms at the first navigation sample, before any esc.Status)
+        esc_grace = wall - self._armed_wall < fs.esc_timeout
+        if (not escs_ok and not esc_grace) or h.esc_faulty:
             bad = sorted(set(range(N_THRUSTERS)) - set(fresh)) if not escs_ok \
                 else sorted(h.esc_faulty)
             what = "status lost" if not escs_ok else "errors"
