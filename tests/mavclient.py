@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 import socket
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -84,3 +86,20 @@ class Gcs:
 
     def close(self) -> None:
         self.c.close()
+
+
+@contextmanager
+def mavsdk_autopilot(port: int, timeout: float = 15.0) -> Iterator[Any]:
+    """A MAVSDK ground station listening on udp 127.0.0.1:PORT; yields the autopilot found."""
+    import mavsdk
+
+    sdk = mavsdk.Mavsdk(mavsdk.Configuration.create_with_component_type(
+        mavsdk.ComponentType.GROUND_STATION))
+    try:
+        assert sdk.add_any_connection(f"udpin://127.0.0.1:{port}") == \
+            mavsdk.ConnectionResult.SUCCESS
+        system = sdk.first_autopilot(timeout)
+        assert system is not None
+        yield system
+    finally:
+        sdk.destroy()

@@ -18,7 +18,7 @@ from autopilot.vehicle import config
 from autopilot.vehicle.param_registry import ParamSet
 from sitl.metrics import compute_metrics
 from sitl.simulation import simulate
-from tests.mavclient import Gcs, free_udp_port, mavutil
+from tests.mavclient import Gcs, free_udp_port, mavsdk_autopilot, mavutil
 from tests.processes import BIN
 
 ml = mavutil.mavlink
@@ -314,7 +314,7 @@ def ParamService_count() -> int:  # noqa: N802
 
 
 def test_mavsdk_session(stack) -> None:
-    mavsdk = pytest.importorskip("mavsdk")
+    pytest.importorskip("mavsdk")
     from mavsdk.plugins.action.action import Action
     from mavsdk.plugins.param.param import Param
     from mavsdk.plugins.telemetry.telemetry import Telemetry
@@ -325,13 +325,7 @@ def test_mavsdk_session(stack) -> None:
     s.ap.stop()  # type: ignore[union-attr]
     s.start_autopilot("--mavlink", f"udpout:127.0.0.1:{api_port}")
     s.start_sitl(1.0)
-    sdk = mavsdk.Mavsdk(mavsdk.Configuration.create_with_component_type(
-        mavsdk.ComponentType.GROUND_STATION))
-    try:
-        assert sdk.add_any_connection(f"udpin://127.0.0.1:{api_port}") == \
-            mavsdk.ConnectionResult.SUCCESS
-        system = sdk.first_autopilot(15.0)
-        assert system is not None
+    with mavsdk_autopilot(api_port) as system:
         tel, par, act = Telemetry(system), Param(system), Action(system)
         end = time.monotonic() + 15
         while time.monotonic() < end and not tel.health().is_local_position_ok:
@@ -359,5 +353,3 @@ def test_mavsdk_session(stack) -> None:
         while time.monotonic() < end and tel.armed():
             time.sleep(0.1)
         assert not tel.armed()
-    finally:
-        sdk.destroy()

@@ -17,7 +17,7 @@ from autopilot.core import mission as mi
 from autopilot.core.mission import MissionItem
 from autopilot.links.mission_file import load_mission_file, parse_wpl
 from tests.conftest import run_cli
-from tests.mavclient import Gcs, mavutil
+from tests.mavclient import Gcs, free_udp_port, mavsdk_autopilot, mavutil
 from tests.processes import BIN
 from tools.mission_cli import MissionClient, TransferError
 
@@ -209,21 +209,15 @@ def test_protocol_faults(stack) -> None:
 
 
 def test_mavsdk_mission_raw_round_trip(stack) -> None:
-    mavsdk = pytest.importorskip("mavsdk")
+    pytest.importorskip("mavsdk")
     from mavsdk.plugins.mission_raw import mission_raw as mr
 
     s, gcs = stack(sitl=False)
     gcs.close()
-    api_port = s.port + 1 if s.port < 65535 else s.port - 1
+    api_port = free_udp_port()
     s.ap.stop()  # type: ignore[union-attr]
     s.start_autopilot("--mavlink", f"udpout:127.0.0.1:{api_port}")
-    sdk = mavsdk.Mavsdk(mavsdk.Configuration.create_with_component_type(
-        mavsdk.ComponentType.GROUND_STATION))
-    try:
-        assert sdk.add_any_connection(f"udpin://127.0.0.1:{api_port}") == \
-            mavsdk.ConnectionResult.SUCCESS
-        system = sdk.first_autopilot(15.0)
-        assert system is not None
+    with mavsdk_autopilot(api_port) as system:
         raw = mr.MissionRaw(system)
         items = load_mission_file(HELIX)
         sent = [mr.MissionItem(it.seq, it.frame, it.command, 1 if it.seq == 0 else 0,
@@ -239,8 +233,6 @@ def test_mavsdk_mission_raw_round_trip(stack) -> None:
             return tuple("nan" if isinstance(v, float) and math.isnan(v) else
                          float(np.float32(v)) if isinstance(v, float) else v for v in vals)
         assert [row(b) for b in back] == [row(a) for a in sent]
-    finally:
-        sdk.destroy()
 
 
 def test_mavproxy_wp_load_and_list(stack, tmp_path: Path) -> None:
