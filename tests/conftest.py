@@ -82,6 +82,15 @@ class Stack:
         self.ap.wait_for("uuv-autopilot: node 10")
         return self.ap
 
+    def api_endpoint(self) -> int:
+        """Restart the autopilot with one more endpoint, udpout to a free port (where an API
+        such as MAVSDK listens, like PX4's 14540); returns that port."""
+        port = free_udp_port()
+        assert self.ap is not None
+        self.ap.stop()
+        self.start_autopilot("--mavlink", f"udpout:127.0.0.1:{port}")
+        return port
+
     def start_sitl(self, speedup: float = 4.0, *extra: str) -> Proc:
         self.sitl = Proc("uuv-sitl", "--speedup", str(speedup), "--currents", "off", *extra)
         self.procs.append(self.sitl)

@@ -18,7 +18,7 @@ from autopilot.vehicle import config
 from autopilot.vehicle.param_registry import ParamSet
 from sitl.metrics import compute_metrics
 from sitl.simulation import simulate
-from tests.mavclient import Gcs, free_udp_port, mavsdk_autopilot, mavutil
+from tests.mavclient import Gcs, mavsdk_autopilot, mavutil
 from tests.processes import BIN
 
 ml = mavutil.mavlink
@@ -321,9 +321,7 @@ def test_mavsdk_session(stack) -> None:
 
     s, gcs = stack(sitl=False)
     gcs.close()
-    api_port = free_udp_port()
-    s.ap.stop()  # type: ignore[union-attr]
-    s.start_autopilot("--mavlink", f"udpout:127.0.0.1:{api_port}")
+    api_port = s.api_endpoint()
     s.start_sitl(1.0)
     with mavsdk_autopilot(api_port) as system:
         tel, par, act = Telemetry(system), Param(system), Action(system)

@@ -17,7 +17,7 @@ from autopilot.core import mission as mi
 from autopilot.core.mission import MissionItem
 from autopilot.links.mission_file import load_mission_file, parse_wpl
 from tests.conftest import run_cli
-from tests.mavclient import Gcs, free_udp_port, mavsdk_autopilot, mavutil
+from tests.mavclient import Gcs, mavsdk_autopilot, mavutil
 from tests.processes import BIN
 from tools.mission_cli import MissionClient, TransferError
 
@@ -214,9 +214,7 @@ def test_mavsdk_mission_raw_round_trip(stack) -> None:
 
     s, gcs = stack(sitl=False)
     gcs.close()
-    api_port = free_udp_port()
-    s.ap.stop()  # type: ignore[union-attr]
-    s.start_autopilot("--mavlink", f"udpout:127.0.0.1:{api_port}")
+    api_port = s.api_endpoint()
     with mavsdk_autopilot(api_port) as system:
         raw = mr.MissionRaw(system)
         items = load_mission_file(HELIX)
