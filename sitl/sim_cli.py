@@ -105,6 +105,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         params = resolve_params(args)
     except (ParamError, ParamFileError) as exc:
         fail(PROG, str(exc))
+    from autopilot.vehicle.failsafe import parameter_problems
+
+    problems = parameter_problems(params)
+    if problems:
+        fail(PROG, "; ".join(problems))
     if args.runs is not None:
         return run_batch(args, params)
     if args.duration < params["SIM_DT"]:

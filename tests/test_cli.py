@@ -111,6 +111,7 @@ def test_params_and_flags_reach_the_run(tmp_path: Path) -> None:
         (["--set", "SIM_DT"], "--set expects NAME=VALUE"),
         (["--params", "/nonexistent.parm"], "/nonexistent.parm: cannot read parameter file"),
         (["--seed", "-4"], "SIM_SEED: value -4 is out of range"),
+        (["--set", "GUID_CUR_HDG=1"], "GUID_CUR_HDG 1 needs the disturbance observer"),
     ],
 )
 def test_sim_bad_input_is_one_line_exit_2(args: list[str], message: str) -> None:

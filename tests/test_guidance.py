@@ -4,6 +4,7 @@ runner's item semantics, in process with the plant."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -104,9 +105,11 @@ def test_helix_stays_on_its_circle_within_the_acceleration_limit() -> None:
     assert small.profile.v == pytest.approx(0.2)
 
 
-def fly(items: list[MissionItem], params: ParamSet | None = None, t_max: float = 300.0
+def fly(items: list[MissionItem], params: ParamSet | None = None, t_max: float = 300.0,
+        on_step: Callable[[Vehicle], None] | None = None
         ) -> tuple[Vehicle, list[tuple[int, float, np.ndarray]], PlantRunner]:
-    """Vehicle + plant in process (currents off), AUTO until the mission completes."""
+    """Vehicle + plant in process (currents off unless params say), AUTO until the mission
+    completes; ``on_step(vehicle)`` after every control step."""
     p = params or ParamSet({"CUR_MODEL": 0})
     v = Vehicle(p)
     v.health.nav_ok = v.health.escs_ok = True
@@ -119,6 +122,8 @@ def fly(items: list[MissionItem], params: ParamSet | None = None, t_max: float =
         for seq in v.mission.take_reached():
             reached.append((seq, plant.t, plant.eta[:3].copy()))
         assert thrust is not None
+        if on_step is not None:
+            on_step(v)
         plant.step(thrust)
     return v, reached, plant
 

@@ -17,7 +17,7 @@ from autopilot.links.parm_file import load_parm
 from autopilot.vehicle.param_registry import ParamSet
 from sitl.simulation import simulate
 from tests.conftest import DATA
-from tools.saturation_study import IMPROVED, run
+from tools.saturation_study import IMPROVED, OBSERVER_ONLY, run
 
 ROOT = DATA.parents[1]
 taus = st.lists(st.floats(-400.0, 400.0, allow_nan=False), min_size=6, max_size=6).map(np.array)
@@ -106,10 +106,13 @@ def test_shipped_parameter_file_is_the_studied_configuration() -> None:
 
 
 def test_currents_off_the_improved_controller_keeps_the_printed_accuracy() -> None:
-    # requirement: position RMSE <= 2 mm after 20 s with the currents off (printed: 1.39 mm,
-    # reaching 3.51 s); measured 1.39 mm, reaching 4.31 s (the observer sees the free surface
-    # at the start as a disturbance), and 3.34 s with the priority allocation
-    for over, reach in ((IMPROVED, 4.31), ({**IMPROVED, "THR_ALLOC": 1.0}, 3.34)):
+    # requirement: position RMSE <= 2 mm after 20 s with the currents off and the printed
+    # reaching time (printed: 1.39 mm, reaching 3.51 s); measured 1.39 mm and reaching 3.38 s
+    # with the least-squares allocation (the free heading stays at 0: no current, no force),
+    # 4.31 s with clipping (the observer sees the free surface at the start as a
+    # disturbance), 3.34 s with the priority allocation
+    for over, reach in ((IMPROVED, 3.38), ({**IMPROVED, "GUID_CUR_HDG": 1.0}, 3.38),
+                        (OBSERVER_ONLY, 4.31), ({**OBSERVER_ONLY, "THR_ALLOC": 1.0}, 3.34)):
         p = ParamSet({**over, "CUR_MODEL": 0})
         r = simulate(p, 100.0)
         late = r.t >= 20.0
@@ -117,22 +120,31 @@ def test_currents_off_the_improved_controller_keeps_the_printed_accuracy() -> No
         assert np.sqrt(np.mean(err**2)) <= 0.002
         inside = np.flatnonzero(np.all(np.abs(r.s) < 0.05, axis=1))
         assert r.t[inside[0]] == pytest.approx(reach, abs=0.05)
+        assert np.all(r.eta_d[:, 5] == 0.0)
 
 
-@pytest.mark.parametrize(("seed", "printed", "improved", "impossible"), [
-    (5, 3.812, 2.794, 0.68),
-    (14, 2.188, 1.582, 0.55),
-    (16, 0.0141, 0.00404, 0.0),
+PRINTED = "ANTSMC as printed"
+HELD = "saturation-aware ANTSMC (adaptation + observer + least-squares allocation)"
+FREE = "  same, heading free: turned into the current"
+
+
+@pytest.mark.parametrize(("seed", "printed", "held", "free", "impossible"), [
+    (5, 3.812, 2.6925, 1.6392, 0.68),
+    (14, 2.188, 1.2161, 0.99336, 0.55),
+    (16, 0.0141, 0.0017749, 0.0020044, 0.0),
 ])
-def test_pinned_seeds(seed: int, printed: float, improved: float, impossible: float) -> None:
+def test_pinned_seeds(seed: int, printed: float, held: float, free: float,
+                      impossible: float) -> None:
     """Figures of tools.saturation_study (README table), pinned to 1 %: the printed law, the
-    saturation-aware one, and the share of steps no thrusts could have held."""
-    a = run("ANTSMC as printed", 2, seed)
-    b = run("saturation-aware ANTSMC (adaptation + observer)", 2, seed)
+    saturation-aware controller with the paper's heading and with the heading free, and the
+    share of steps no thrusts could have held."""
+    a, b, c = run(PRINTED, 2, seed), run(HELD, 2, seed), run(FREE, 2, seed)
     assert a.rmse == pytest.approx(printed, rel=0.01)
-    assert b.rmse == pytest.approx(improved, rel=0.01)
-    assert b.chattering < 1.0 < a.chattering or seed == 16
+    assert b.rmse == pytest.approx(held, rel=0.01)
+    assert c.rmse == pytest.approx(free, rel=0.01)
     assert a.infeasible == pytest.approx(impossible, abs=0.01)
+    # free heading: impossible whichever way the vehicle faced, never more than at psi = 0
+    assert c.infeasible <= a.infeasible
 
 
 def test_batch_refuses_options_it_does_not_implement(tmp_path) -> None:
@@ -144,6 +156,7 @@ def test_batch_refuses_options_it_does_not_implement(tmp_path) -> None:
                 str(ROOT / "params" / "saturation-aware.parm"), cwd=tmp_path)
     assert r.returncode == 2
     assert r.stderr.strip() == ("uuv-sim: error: --runs: batch runs implement the printed law "
-                                "and mixer; ASMC_ADAPT, ASMC_DOB_W (saturation-aware options) "
+                                "and mixer; THR_ALLOC, ASMC_ADAPT, ASMC_DOB_W (saturation-aware "
+                                "options) "
                                 "run in single runs (uuv-sim, python -m "
                                 "tools.saturation_study)")

@@ -27,15 +27,21 @@ from autopilot.core.reference import paper_helix
 from autopilot.vehicle import config
 from autopilot.vehicle.param_registry import ParamSet
 from sitl.metrics import T_SETTLE, compute_metrics
-from sitl.physical_limit import infeasible_steps
+from sitl.physical_limit import infeasible_at_every_heading, infeasible_steps
 from sitl.simulation import simulate
 
-IMPROVED = {"ASMC_ADAPT": 1.0, "ASMC_DOB_W": 2.0}  # = params/saturation-aware.parm
+# = params/saturation-aware.parm
+IMPROVED = {"ASMC_ADAPT": 1.0, "ASMC_DOB_W": 16.0, "THR_ALLOC": 2.0}
+OBSERVER_ONLY = {"ASMC_ADAPT": 1.0, "ASMC_DOB_W": 16.0}
 VARIANTS: dict[str, tuple[str, dict[str, float]]] = {
     "ANTSMC as printed": ("antsmc", {}),
-    "saturation-aware ANTSMC (adaptation + observer)": ("antsmc", IMPROVED),
-    "  same, with priority allocation (attitude first)": ("antsmc",
-                                                          {**IMPROVED, "THR_ALLOC": 1.0}),
+    "saturation-aware ANTSMC (adaptation + observer + least-squares allocation)": (
+        "antsmc", IMPROVED),
+    "  same, heading free: turned into the current": ("antsmc",
+                                                      {**IMPROVED, "GUID_CUR_HDG": 1.0}),
+    "  adaptation + observer, thrusters clipped": ("antsmc", OBSERVER_ONLY),
+    "  adaptation + observer, priority allocation (attitude first)": (
+        "antsmc", {**OBSERVER_ONLY, "THR_ALLOC": 1.0}),
     "computed-torque PID": ("pid", {}),
 }
 
@@ -59,9 +65,13 @@ def run(variant: str, currents: int, seed: int, duration: float = 100.0) -> Seed
     model, geom = config.vehicle_model(p), config.thruster_geometry(p)
     m = compute_metrics(model, r.t, r.eta, r.eta_d, r.thrust, r.saturated, r.s, r.vc_ned)
     refs = [paper_helix(t) for t in r.t]
-    bad = infeasible_steps(model, geom, r.eta_d, np.array([x.eta_dot for x in refs]),
-                           np.array([x.eta_ddot for x in refs]), r.vc_ned)
+    ref = [np.array([getattr(x, a) for x in refs]) for a in ("eta", "eta_dot", "eta_ddot")]
     late = r.t >= T_SETTLE - 1e-9
+    # the physical limit of the paper's reference; heading free: whichever way it faced
+    free = over.get("GUID_CUR_HDG") == 1.0
+    limit = infeasible_at_every_heading if free else infeasible_steps
+    bad = np.zeros(len(r.t), dtype=bool)
+    bad[late] = limit(model, geom, ref[0][late], ref[1][late], ref[2][late], r.vc_ned[late])
     err = np.linalg.norm(r.eta[:, :3] - r.eta_d[:, :3], axis=1)
     ok = late & ~bad
     return SeedResult(m.rmse_pos, math.degrees(max(m.max_att_err)), m.chattering,

@@ -127,4 +127,60 @@ def mix_prioritised(geom: ThrusterGeometry, tau: Vec,
     return MixerOutput(T, np.abs(T) >= lim * (1.0 - 1e-12), T_unsat)
 
 
+def mix_least_squares(geom: ThrusterGeometry, tau: Vec, weights: Vec) -> MixerOutput:
+    """Saturation-aware allocation: the thrusts within +-thrust_max whose wrench is nearest
+    to tau in the weighted norm, min sum_j w_j ((B T)_j - tau_j)^2 (box-constrained least
+    squares; B is square, so a feasible tau is met exactly: B^-1 tau has zero residual).
+
+    Where per-thruster clipping turns the wrench toward axes nobody asked for, this keeps
+    the error where the weights make it cheapest. Solved exactly by the bounded-variable
+    least-squares active-set method (Stark and Parker, "Bounded-variable least-squares: an
+    algorithm and applications", Computational Statistics 10, 1995): from the clipped
+    solution, solve the unconstrained problem in the free thrusters, step back to the first
+    bound crossed and fix that thruster, and free a bounded thruster whose gradient points
+    inside, until the KKT conditions hold. Six variables: a few iterations.
+    """
+    lim = geom.thrust_max
+    T_unsat = geom.B_inv @ tau
+    if np.abs(T_unsat).max() <= lim:
+        return MixerOutput(T_unsat, np.zeros(6, dtype=bool), T_unsat)
+    sw = np.sqrt(weights)
+    A, b = sw[:, None] * geom.B, sw * tau
+    T: Vec = np.clip(T_unsat, -lim, lim)
+    free = np.abs(T_unsat) < lim
+    tol = 1e-12 * (1.0 + float(np.abs(A).max() * lim + np.abs(b).max()))
+    for _ in range(60):  # each pass fixes or frees one thruster; 60 is far beyond need
+        T = _solve_free(A, b, T, free, lim)
+        grad = A.T @ (b - A @ T)  # minus the gradient: where the objective falls
+        wants_in = ((T <= -lim) & (grad > tol)) | ((T >= lim) & (grad < -tol))
+        if not wants_in.any():
+            break
+        free[int(np.argmax(np.abs(grad) * wants_in))] = True
+    T = np.clip(T, -lim, lim)
+    return MixerOutput(T, np.abs(T) >= lim * (1.0 - 1e-12), T_unsat)
+
+
+def _solve_free(A: Vec, b: Vec, T: Vec, free: NDArray[np.bool_], lim: float) -> Vec:
+    """Least squares in the free thrusters (the others held at their bounds), stepping back
+    to the first bound crossed and fixing that thruster until the solution is inside."""
+    T = T.copy()
+    while free.any():
+        f = np.flatnonzero(free)
+        z = np.linalg.lstsq(A[:, f], b - A[:, ~free] @ T[~free], rcond=None)[0]
+        if np.abs(z).max() <= lim:
+            T[f] = z
+            return T
+        step, hit = 1.0, -1
+        for k, i in enumerate(f.tolist()):  # the largest step toward z that stays within the box
+            d = z[k] - T[i]
+            if d != 0.0 and abs(z[k]) > lim:
+                room = ((lim if d > 0.0 else -lim) - T[i]) / d
+                if room < step:
+                    step, hit = max(room, 0.0), i
+        T[f] += step * (z - T[f])
+        T[hit] = lim if T[hit] > 0.0 else -lim
+        free[hit] = False
+    return T
+
+
 ALLOCATORS = {0: mix, 1: mix_prioritised}

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 
 import numpy as np
 
-from autopilot.core.allocation import ThrusterGeometry
+from autopilot.core.allocation import ALLOCATORS, MixerOutput, ThrusterGeometry, mix_least_squares
 from autopilot.core.antsmc import AntsmcGains
+from autopilot.core.current_heading import CurrentHeadingGains
 from autopilot.core.currents import CurrentModel, CurrentParams
 from autopilot.core.model import VehicleModel
 from autopilot.core.pid import PidGains
@@ -82,3 +85,16 @@ def reference_model_gains(p: ParamSet) -> ReferenceModelGains:
         v_max=per_axis(p["REF_VMAX"], p["REF_WMAX"]),
         a_max=per_axis(p["REF_AMAX"], p["REF_DWMAX"]),
     )
+
+
+def current_heading_gains(p: ParamSet) -> CurrentHeadingGains:
+    return CurrentHeadingGains(omega=p["GUID_CUR_W"], tau_f=p["GUID_CUR_TAU"],
+                               f_min=p["GUID_CUR_FMIN"], r_max=p["REF_WMAX"])
+
+
+def allocator(p: ParamSet) -> Callable[[ThrusterGeometry, np.ndarray], MixerOutput]:
+    """The THR_ALLOC allocation as a function of (geometry, tau)."""
+    kind = int(p["THR_ALLOC"])
+    if kind == 2:
+        return functools.partial(mix_least_squares, weights=np.array(p.axes("THR_W")))
+    return ALLOCATORS[kind]

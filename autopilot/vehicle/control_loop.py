@@ -12,10 +12,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from autopilot.core.allocation import ALLOCATORS, ThrusterGeometry
+from autopilot.core.allocation import ThrusterGeometry
 from autopilot.core.antsmc import Antsmc
+from autopilot.core.current_heading import CurrentHeading
 from autopilot.core.disturbance_observer import DisturbanceObserver
-from autopilot.core.model import Vec, VehicleModel
+from autopilot.core.model import Vec, VehicleModel, rotation_matrix
 from autopilot.core.pid import ComputedTorquePid
 from autopilot.core.reference import Reference, ReferenceFn, trajectory
 from autopilot.core.scalar import ScalarMixer
@@ -56,10 +57,11 @@ class ControlLoop:
         self.trajectory_name = trajectory_name
         self._params = params
         self.fast = fast
-        self.allocator = int(params["THR_ALLOC"])
-        self._mixer = ScalarMixer(self.geom) if fast and self.allocator == 0 else None
+        self._allocate = config.allocator(params)
+        self._mixer = ScalarMixer(self.geom) if fast and params["THR_ALLOC"] == 0 else None
         self.ctrl = make_controller(controller, self.model, params, fast)
         self.dob = self._observer(params)
+        self.heading: CurrentHeading | None = None  # current-aware heading, from the first step
         self.t0 = 0.0
         self._ref: ReferenceFn | None = None
         self._t_last: float | None = None
@@ -75,13 +77,14 @@ class ControlLoop:
 
     def mix(self, tau: Vec) -> tuple[Vec, NDArray[np.bool_]]:
         """The mixer alone (MANUAL: pilot forces straight to the thrusters)."""
-        mixed = ALLOCATORS[self.allocator](self.geom, tau)
+        mixed = self._allocate(self.geom, tau)
         return mixed.thrust, mixed.saturated
 
     def start(self, t0: float, eta0: Vec) -> None:
         """Begin tracking at time t0 from pose eta0 (fresh controller state)."""
         self.ctrl = make_controller(self.controller_name, self.model, self._params, self.fast)
         self.dob = self._observer(self._params)
+        self.heading = None
         self.t0 = t0
         self._ref = trajectory(self.trajectory_name, np.array(eta0, dtype=float))
         self._t_last = None
@@ -92,8 +95,8 @@ class ControlLoop:
         self._params = params
         self.model = config.vehicle_model(params)
         self.geom = config.thruster_geometry(params)
-        self.allocator = int(params["THR_ALLOC"])
-        self._mixer = ScalarMixer(self.geom) if self.fast and self.allocator == 0 else None
+        self._allocate = config.allocator(params)
+        self._mixer = ScalarMixer(self.geom) if self.fast and params["THR_ALLOC"] == 0 else None
         w = params["ASMC_DOB_W"]
         if w <= 0:
             self.dob = None
@@ -101,6 +104,8 @@ class ControlLoop:
             self.dob = self._observer(params)
         else:
             self.dob.model, self.dob.lam = self.model, w
+        if self.heading is not None:
+            self.heading.gains = config.current_heading_gains(params)
         if isinstance(self.ctrl, Antsmc):
             self.ctrl.set_model(self.model, config.antsmc_gains(params))
         else:
@@ -111,17 +116,26 @@ class ControlLoop:
         if self._ref is None:
             self.start(t, eta)
         assert self._ref is not None
-        return self.step_ref(t, eta, nu, self._ref(t - self.t0))
+        # GUID_CUR_HDG frees the scenario's heading (uuv-sim, the saturation study)
+        return self.step_ref(t, eta, nu, self._ref(t - self.t0),
+                             heading_free=self._params["GUID_CUR_HDG"] == 1)
 
     def step_ref(self, t: float, eta: Vec, nu: Vec, ref: Reference,
-                 tau_override: dict[int, float] | None = None) -> ControlOutput:
+                 tau_override: dict[int, float] | None = None,
+                 heading_free: bool = False) -> ControlOutput:
         """One step toward ``ref``; ``tau_override`` replaces body-frame tau components (pilot
-        inputs in STABILIZE / ALT_HOLD) before the mixer."""
+        inputs in STABILIZE / ALT_HOLD) before the mixer. ``heading_free``: the caller gives no
+        heading; with GUID_CUR_HDG the loop steers ref's heading into the current."""
         dt = 0.0 if self._t_last is None else t - self._t_last
         self._t_last = t
+        d_hat = None if self.dob is None else self.dob.estimate(nu, dt)
+        if d_hat is not None and heading_free and self._params["GUID_CUR_HDG"] == 1:
+            ref = self._into_current(eta, ref, d_hat, dt)
+        else:
+            self.heading = None
         tau = self.ctrl.update(eta, nu, ref, dt, self._saturated)
-        if self.dob is not None:  # the estimated current force, fed forward
-            tau = tau - self.dob.estimate(nu, dt)
+        if d_hat is not None:  # the estimated current force, fed forward
+            tau = tau - d_hat
         finite = bool(np.isfinite(tau).all())
         if not finite:
             tau = np.zeros(6)
@@ -133,7 +147,7 @@ class ControlLoop:
             T, sat = self._mixer.mix(tau.tolist())
             thrust, saturated = np.array(T), np.array(sat)
         else:
-            mixed = ALLOCATORS[self.allocator](self.geom, tau)
+            mixed = self._allocate(self.geom, tau)
             thrust, saturated = mixed.thrust, mixed.saturated
         self._saturated = bool(saturated.any())
         if self._saturated and isinstance(self.ctrl, Antsmc) and self.ctrl.gains.saturation_aware:
@@ -143,3 +157,15 @@ class ControlLoop:
         if self.dob is not None:
             self.dob.applied(eta, nu, self.geom.B @ thrust)
         return ControlOutput(thrust, saturated, tau, ref, self.ctrl.K1_k, self.ctrl.s, finite)
+
+    def _into_current(self, eta: Vec, ref: Reference, d_hat: Vec, dt: float) -> Reference:
+        """ref with its heading (and rate, acceleration) from the current-aware heading."""
+        if self.heading is None:  # starts from the reference's heading: no jump
+            self.heading = CurrentHeading(config.current_heading_gains(self._params),
+                                          float(ref.eta[5]))
+            dt = 0.0
+        f = rotation_matrix(eta[3], eta[4], eta[5]) @ d_hat[:3]
+        psi, r, r_dot = self.heading.step(float(f[0]), float(f[1]), dt)
+        e, ed, edd = ref.eta.copy(), ref.eta_dot.copy(), ref.eta_ddot.copy()
+        e[5], ed[5], edd[5] = psi, r, r_dot
+        return Reference(e, ed, edd)

@@ -61,6 +61,8 @@ def parameter_problems(p: ParamSet) -> list[str]:
                        f"{p[f'ASMC_KMIN_{ax}']:g}")
         if p[f"ASMC_K10_{ax}"] > p["FS_K1_MAX"]:
             out.append(f"ASMC_K10_{ax} is above FS_K1_MAX")
+    if p["GUID_CUR_HDG"] == 1 and p["ASMC_DOB_W"] <= 0:
+        out.append("GUID_CUR_HDG 1 needs the disturbance observer (ASMC_DOB_W > 0)")
     if p["SURF_DEPTH"] >= p["FS_DEPTH_MAX"] > 0:
         out.append("FS_DEPTH_MAX is not deeper than SURF_DEPTH")
     return out

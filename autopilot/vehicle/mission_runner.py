@@ -17,6 +17,9 @@ Semantics, per item (MAVLink ``MAV_CMD``; angles in degrees on the link):
   (here, or to x, y when given) until shallower than SURF_DEPTH, then thrust off.
 * NAV_DELAY, CONDITION_DELAY: hold param1 s. CONDITION_YAW: turn in place to param1 (absolute
   or relative, param4) at param2 deg/s in direction param3; later legs keep that heading.
+* Heading on legs without one of their own (no param4, MIS_YAW_MODE 0): held, or with
+  GUID_CUR_HDG 1 turned into the estimated current by the control loop
+  (``autopilot/core/current_heading.py``); a later leg with a heading starts from that one.
   Conditions run in sequence here (holding position), not in parallel with the next leg as in
   ArduPilot: on a fully actuated vehicle that is the unambiguous reading.
 * DO_CHANGE_SPEED (param2 m/s, -1 unchanged, -2 back to MIS_SPEED), DO_SET_HOME (param1 1:
@@ -58,12 +61,13 @@ class Settings:
     ang_accel: float
     surf_speed: float
     surf_depth: float
+    into_current: bool = False  # GUID_CUR_HDG: legs without a heading of their own are free
 
     @classmethod
     def from_params(cls, p: ParamSet) -> Settings:
         return cls(p["MIS_SPEED"], p["MIS_ACCEL"], p["MIS_RADIUS"], p["MIS_YAW_MODE"] == 1,
                    p["MIS_ITEM0_HOME"] == 1, p["REF_WMAX"], p["REF_DWMAX"], p["SURF_SPEED"],
-                   p["SURF_DEPTH"])
+                   p["SURF_DEPTH"], p["GUID_CUR_HDG"] == 1)
 
 
 class MissionRunner:
@@ -86,6 +90,10 @@ class MissionRunner:
         self._eta: Vec = np.zeros(6)
         self.pose: Vec = np.zeros(6)  # where the reference is (at rest between legs)
         self.heading = 0.0
+        # True on legs (and the holds after them) whose heading nobody set: no param4, no
+        # CONDITION_YAW, not along the track; with GUID_CUR_HDG the control loop then steers
+        # the heading into the current and reports it back (follow_heading)
+        self.heading_free = False
         self._instant = 0  # items done without a control step (DO_JUMP loop guard)
 
     # -- loading and control from the link -------------------------------------------------
@@ -177,6 +185,13 @@ class MissionRunner:
             self._instant = 0
             yield seg.at(self._t - t0)
         self.pose = seg.end.copy()
+        if self.heading_free:  # the leg ends where the loop has turned the heading
+            self.pose[5] = self.heading
+
+    def follow_heading(self, psi: float) -> None:
+        """The heading the control loop flies on a free leg: later legs start from it."""
+        self.heading = float(psi)
+        self.pose[5] = self.heading
 
     def _hold_until(self, done: Callable[[], bool]) -> Generator[Reference, None, None]:
         ref = Hold(self.pose).at(0.0)
@@ -195,12 +210,14 @@ class MissionRunner:
 
     def _target_pose(self, xyz: tuple[float, float, float], yaw_deg: float) -> Vec:
         x, y, z = xyz
+        self.heading_free = False
         if not math.isnan(yaw_deg):
             yaw = math.radians(yaw_deg)
         elif self.settings.along_track and math.hypot(x - self.pose[0], y - self.pose[1]) > 0.1:
             yaw = math.atan2(y - self.pose[1], x - self.pose[0])
         else:
             yaw = self.heading
+            self.heading_free = self.settings.into_current
         self.heading = float(wrap_to_pi(yaw))
         return np.array([x, y, z, 0.0, 0.0, self.heading])
 
@@ -228,6 +245,7 @@ class MissionRunner:
             if item.x != 0 or item.y != 0:
                 x, y, _ = mi.local_position(item, self.origin)
             end = np.array([x, y, 0.0, 0.0, 0.0, self.heading])
+            self.heading_free = self.settings.into_current
             yield from self._fly(Move(self.pose, end, self._limits(self.settings.surf_speed)))
             yield from self._hold_until(lambda: self._eta[2] <= self.settings.surf_depth)
             self.reached.append(item.seq)
@@ -265,6 +283,7 @@ class MissionRunner:
         along = self.settings.along_track
         yaw = float(wrap_to_pi(bearing + math.copysign(math.pi / 2, r))) if along \
             else self.heading
+        self.heading_free = self.settings.into_current and not along
         helix = Helix(cx, cy, r, item.param1, bearing, float(self.pose[2]), z1,
                       self._limits(), yaw, along)
         yield from self._fly(Move(self.pose, helix.pose_at_start(), self._limits()))
@@ -289,6 +308,7 @@ class MissionRunner:
             lim = Limits(lim.speed, lim.accel, math.radians(rate), lim.ang_accel)
         end = self.pose.copy()
         end[5] = self.heading + turn
+        self.heading_free = False
         yield from self._fly(Move(self.pose, end, lim, turn=turn))
         self.heading = float(wrap_to_pi(end[5]))
 

@@ -26,7 +26,7 @@ GROUPS = {
     "FS": "failsafes: health timeouts, GCS loss, ESCs, limits, controller sanity",
     "SITL": "SITL process clock",
     "SYSID": "MAVLink identity",
-    "GUID": "GUIDED mode setpoints",
+    "GUID": "GUIDED mode setpoints and the current-aware heading",
     "REF": "reference model for setpoint steps (Fossen 2011, section 12.1.1)",
     "SURF": "SURFACE mode",
     "MAN": "pilot input (MANUAL_CONTROL) in MANUAL, STABILIZE, ALT_HOLD",
@@ -129,8 +129,11 @@ _DEFS: list[ParamDef] = [
     _p("THR_RHZ", 0.0175, 0.0, 10.0, "m", "horizontal thruster lever arm r_hz"),
     _p("THR_RVY", 0.2384, 0.0, 10.0, "m", "vertical thruster lever arm r_vy"),
     _p("THR_MAX", 35.0, 0.1, 1000.0, "N", "thrust limit of every thruster, |T_i| <= THR_MAX"),
-    _p("THR_ALLOC", 0, 0, 1, "-", "allocation when a thrust exceeds THR_MAX", {
-        0: "clip each thruster (the paper)", 1: "by priority: roll/pitch, depth/heading, x/y"}),
+    _p("THR_ALLOC", 0, 0, 2, "-", "allocation when a thrust exceeds THR_MAX", {
+        0: "clip each thruster (the paper)", 1: "by priority: roll/pitch, depth/heading, x/y",
+        2: "weighted least squares within the limits (THR_W_*)"}),
+    *_axes("THR_W", (1.0,) * 6, 1e-6, 1e6, ("1/N^2",) * 3 + ("1/(N m)^2",) * 3,
+           "weight of the wrench error, THR_ALLOC 2"),
     # --- ANTSMC, section 4.1 (ERRATA 14)
     *_axes("ASMC_ALPHA", (1.8, 1.8, 1.8, 1.0, 1.0, 1.0), 1e-3, 100.0, "s^beta",
            "sliding surface gain alpha, eq. (24)"),
@@ -215,6 +218,15 @@ _DEFS: list[ParamDef] = [
     # --- GUIDED
     _p("GUID_TIMEOUT", 1.0, 0.05, 60.0, "s", "velocity/trajectory setpoint stream lost after this: "
        "hold the pose"),
+    # --- current-aware heading (autopilot/core/current_heading.py)
+    _p("GUID_CUR_HDG", 0, 0, 1, "-", "where the heading is free, turn surge along the current's "
+       "force estimated by the observer (needs ASMC_DOB_W > 0)", {0: "off (the paper)",
+                                                                   1: "on"}),
+    _p("GUID_CUR_W", 0.3, 0.01, 5.0, "rad/s", "current-aware heading: filter natural frequency"),
+    _p("GUID_CUR_TAU", 5.0, 0.01, 600.0, "s", "current-aware heading: time constant of the "
+       "force estimate's low pass"),
+    _p("GUID_CUR_FMIN", 5.0, 0.0, 1000.0, "N", "current-aware heading: below this estimated "
+       "horizontal current force the heading is held"),
     # --- reference model: w, zeta per group of axes, velocity and acceleration limits
     _p("REF_W_LIN", 0.6, 0.01, 10.0, "rad/s", "natural frequency, x, y, z"),
     _p("REF_W_ANG", 1.0, 0.01, 10.0, "rad/s", "natural frequency, roll, pitch, yaw"),

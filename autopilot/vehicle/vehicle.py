@@ -407,8 +407,11 @@ class Vehicle:
                 return None
         else:  # POSHOLD
             ref = self.refmodel.step(self._target, dt)
-        out = self.loop.step_ref(s.t, eta, nu, ref, override or None)
-        self.last_output, self.last_ref = out, ref
+        heading_free = self.mode == Mode.AUTO and self.mission.heading_free
+        out = self.loop.step_ref(s.t, eta, nu, ref, override or None, heading_free=heading_free)
+        if heading_free and self.loop.heading is not None:
+            self.mission.follow_heading(float(out.ref.eta[5]))
+        self.last_output, self.last_ref = out, out.ref  # out.ref: with the loop's heading
         self.last_thrust = out.thrust
         return out
 
