@@ -125,7 +125,7 @@ def test_currents_off_the_improved_controller_keeps_the_printed_accuracy() -> No
 
 PRINTED = "ANTSMC as printed"
 HELD = "saturation-aware ANTSMC (adaptation + observer + least-squares allocation)"
-FREE = "  same, heading free: turned into the current"
+FREE = "  same, heading free: surge along the current's force"
 
 
 @pytest.mark.parametrize(("seed", "printed", "held", "free", "impossible"), [

@@ -6,8 +6,9 @@ the paper's scenario, currents off and the paper's currents over many seeds, sid
 Columns per controller: median and p90 position RMSE after 20 s, seeds under 5 cm, median
 chattering index, saturation fraction and mean squared thrust; and the physical limit
 (``sitl.physical_limit``): the median share of steps after 20 s where no thrusts could have
-held the reference against the current, and the median RMSE over the steps where holding was
-possible. A per-seed table follows. Runs are independent, spread over the CPU cores.
+held the reference against the current (with the heading free: at any heading), and the
+median RMSE over the steps where holding was possible. A per-seed table follows. Runs are
+independent, spread over the CPU cores.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ VARIANTS: dict[str, tuple[str, dict[str, float]]] = {
     "ANTSMC as printed": ("antsmc", {}),
     "saturation-aware ANTSMC (adaptation + observer + least-squares allocation)": (
         "antsmc", IMPROVED),
-    "  same, heading free: turned into the current": ("antsmc",
+    "  same, heading free: surge along the current's force": ("antsmc",
                                                       {**IMPROVED, "GUID_CUR_HDG": 1.0}),
     "  adaptation + observer, thrusters clipped": ("antsmc", OBSERVER_ONLY),
     "  adaptation + observer, priority allocation (attitude first)": (

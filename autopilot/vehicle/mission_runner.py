@@ -17,11 +17,11 @@ Semantics, per item (MAVLink ``MAV_CMD``; angles in degrees on the link):
   (here, or to x, y when given) until shallower than SURF_DEPTH, then thrust off.
 * NAV_DELAY, CONDITION_DELAY: hold param1 s. CONDITION_YAW: turn in place to param1 (absolute
   or relative, param4) at param2 deg/s in direction param3; later legs keep that heading.
-* Heading on legs without one of their own (no param4, MIS_YAW_MODE 0): held, or with
-  GUID_CUR_HDG 1 turned into the estimated current by the control loop
-  (``autopilot/core/current_heading.py``); a later leg with a heading starts from that one.
   Conditions run in sequence here (holding position), not in parallel with the next leg as in
   ArduPilot: on a fully actuated vehicle that is the unambiguous reading.
+* Heading on legs without one of their own (no param4, MIS_YAW_MODE 0): held, or with
+  GUID_CUR_HDG 1 turned by the control loop to put surge along the current's estimated force
+  (``autopilot/core/current_heading.py``); a later leg with a heading starts from that one.
 * DO_CHANGE_SPEED (param2 m/s, -1 unchanged, -2 back to MIS_SPEED), DO_SET_HOME (param1 1:
   here, else the item's position), DO_JUMP (param1 target, param2 repeats, -1 forever): at once.
 """
