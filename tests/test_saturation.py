@@ -107,12 +107,12 @@ def test_shipped_parameter_file_is_the_studied_configuration() -> None:
 
 def test_currents_off_the_improved_controller_keeps_the_printed_accuracy() -> None:
     # requirement: position RMSE <= 2 mm after 20 s with the currents off and the printed
-    # reaching time (printed: 1.39 mm, reaching 3.51 s); measured 1.39 mm and reaching 3.38 s
+    # reaching time (printed: 1.39 mm, reaching 3.51 s); measured 1.39 mm and reaching 3.36 s
     # with the least-squares allocation (the free heading stays at 0: no current, no force),
     # 4.31 s with clipping (the observer sees the free surface at the start as a
-    # disturbance), 3.34 s with the priority allocation
-    for over, reach in ((IMPROVED, 3.38), ({**IMPROVED, "GUID_CUR_HDG": 1.0}, 3.38),
-                        (OBSERVER_ONLY, 4.31), ({**OBSERVER_ONLY, "THR_ALLOC": 1.0}, 3.34)):
+    # disturbance), 3.32 s with the priority allocation
+    for over, reach in ((IMPROVED, 3.36), ({**IMPROVED, "GUID_CUR_HDG": 1.0}, 3.36),
+                        (OBSERVER_ONLY, 4.31), ({**OBSERVER_ONLY, "THR_ALLOC": 1.0}, 3.32)):
         p = ParamSet({**over, "CUR_MODEL": 0})
         r = simulate(p, 100.0)
         late = r.t >= 20.0
@@ -129,9 +129,9 @@ FREE = "  same, heading free: surge along the current's force"
 
 
 @pytest.mark.parametrize(("seed", "printed", "held", "free", "impossible"), [
-    (5, 3.812, 2.6925, 1.6392, 0.68),
-    (14, 2.188, 1.2161, 0.99336, 0.55),
-    (16, 0.0141, 0.0017749, 0.0020044, 0.0),
+    (5, 3.812, 2.4853, 1.571, 0.68),
+    (14, 2.188, 1.2084, 1.038, 0.55),
+    (16, 0.0141, 0.0017834, 0.0020136, 0.0),
 ])
 def test_pinned_seeds(seed: int, printed: float, held: float, free: float,
                       impossible: float) -> None:

@@ -32,8 +32,8 @@ from sitl.physical_limit import infeasible_at_every_heading, infeasible_steps
 from sitl.simulation import simulate
 
 # = params/saturation-aware.parm
-IMPROVED = {"ASMC_ADAPT": 1.0, "ASMC_DOB_W": 16.0, "THR_ALLOC": 2.0}
-OBSERVER_ONLY = {"ASMC_ADAPT": 1.0, "ASMC_DOB_W": 16.0}
+IMPROVED = {"ASMC_ADAPT": 1.0, "ASMC_LEAK": 0.02, "ASMC_DOB_W": 16.0, "THR_ALLOC": 2.0}
+OBSERVER_ONLY = {"ASMC_ADAPT": 1.0, "ASMC_LEAK": 0.02, "ASMC_DOB_W": 16.0}
 VARIANTS: dict[str, tuple[str, dict[str, float]]] = {
     "ANTSMC as printed": ("antsmc", {}),
     "saturation-aware ANTSMC (adaptation + observer + least-squares allocation)": (

@@ -151,7 +151,7 @@ _DEFS: list[ParamDef] = [
            "initial adaptive gain K1(0) (ERRATA 10)"),
     _p("ASMC_ADAPT", 0, 0, 1, "-", "adaptation law of K1", {
         0: "eq. (28) as printed", 1: "saturation-aware: frozen while tau is not met, leak"}),
-    _p("ASMC_LEAK", 0.05, 0.0, 10.0, "1/s", "leak of K1 toward ASMC_K10 (saturation-aware "
+    _p("ASMC_LEAK", 0.02, 0.0, 10.0, "1/s", "leak of K1 toward ASMC_K10 (saturation-aware "
        "law only)"),
     _p("ASMC_DOB_W", 0.0, 0.0, 100.0, "rad/s", "disturbance observer bandwidth: estimated "
        "current force fed forward (0: off, the paper)"),
