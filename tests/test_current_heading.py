@@ -16,8 +16,12 @@ from autopilot.core.current_heading import CurrentHeading, CurrentHeadingGains
 from autopilot.core.mission import MissionItem
 from autopilot.core.plant import body_current
 from autopilot.vehicle.failsafe import parameter_problems
+from autopilot.vehicle.modes import Mode
+from autopilot.vehicle.nav_input import NavSample
 from autopilot.vehicle.param_registry import ParamSet
+from autopilot.vehicle.vehicle import Vehicle
 from sitl.physical_limit import holding_load
+from sitl.plant_runner import PlantRunner
 from sitl.simulation import simulate
 from tests.test_guidance import fly
 from tests.test_mission_protocol import local_wp
@@ -112,6 +116,34 @@ def test_mission_legs_without_a_heading_turn_with_the_current() -> None:
     assert math.radians(15.0) < max(psi_d) <= LINE
     assert np.abs(np.diff(psi_d)).max() <= DT * 0.5 + 1e-9
     assert psi_d[-1] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_guided_setpoint_without_yaw_turns_with_the_current() -> None:
+    # SET_POSITION_TARGET with yaw and yaw rate ignored leaves the heading free: it turns
+    # toward the current's line as on a free mission leg; a later setpoint with yaw 0 starts
+    # from the heading flown (the reference model carries it: no step) and returns to 0
+    p = ParamSet({"CUR_MODEL": 1, "ASMC_ADAPT": 1, "ASMC_DOB_W": 16, "GUID_CUR_HDG": 1})
+    v = Vehicle(p)
+    v.health.nav_ok = v.health.escs_ok = True
+    assert v.set_mode(Mode.GUIDED) is None and v.arm() is None
+    plant = PlantRunner(p)
+    psi_d: list[float] = []
+
+    def run(seconds: float) -> None:
+        end = plant.t + seconds
+        while plant.t < end:
+            thrust = v.on_nav(NavSample(plant.t, plant.eta.copy(), plant.nu.copy()), 0.0)
+            assert thrust is not None
+            psi_d.append(float(v.last_ref.eta[5]))
+            plant.step(thrust)
+
+    v.guided_position(np.array([1.0, 0.0, 1.0, 0.0, 0.0, np.nan]))
+    run(100.0)
+    assert math.radians(15.0) < psi_d[-1] <= LINE
+    v.guided_position(np.array([1.0, 0.0, 1.0, 0.0, 0.0, 0.0]))
+    run(60.0)
+    assert np.abs(np.diff(psi_d)).max() <= DT * 0.5 + 1e-9
+    assert psi_d[-1] == pytest.approx(0.0, abs=1e-3)
 
 
 taus = st.lists(st.floats(-400.0, 400.0, allow_nan=False), min_size=6, max_size=6).map(np.array)

@@ -407,13 +407,28 @@ class Vehicle:
                 return None
         else:  # POSHOLD
             ref = self.refmodel.step(self._target, dt)
-        heading_free = self.mode == Mode.AUTO and self.mission.heading_free
+        heading_free = self._heading_free()
         out = self.loop.step_ref(s.t, eta, nu, ref, override or None, heading_free=heading_free)
-        if heading_free and self.loop.heading is not None:
-            self.mission.follow_heading(float(out.ref.eta[5]))
+        if heading_free and self.loop.heading is not None:  # follow the heading flown
+            h = self.loop.heading
+            if self.mode == Mode.AUTO:
+                self.mission.follow_heading(h.psi)
+            else:  # GUIDED: a later setpoint with a yaw starts from here, without a jump
+                self._target[5] = h.psi
+                rm = self.refmodel
+                rm.x[5], rm.v[5], rm.a[5] = h.psi, h.r, h.r_dot
         self.last_output, self.last_ref = out, out.ref  # out.ref: with the loop's heading
         self.last_thrust = out.thrust
         return out
+
+    def _heading_free(self) -> bool:
+        """Nobody set the heading: an AUTO leg without a yaw of its own, or a GUIDED setpoint
+        (position or velocity) that gives neither yaw nor yaw rate. GUID_CUR_HDG acts there."""
+        if self.mode == Mode.AUTO:
+            return self.mission.heading_free
+        sp = self.setpoint
+        return (self.mode == Mode.GUIDED and self._traj is None and sp is not None
+                and not math.isfinite(sp.pos[5]) and not math.isfinite(sp.vel[5]))
 
     def _guided_reference(self, s: NavSample, dt: float) -> Reference:
         if self._traj is not None:

@@ -477,8 +477,8 @@ class MavlinkServer:
         if np.nanmax(np.abs(v6[:3]), initial=0.0) > 10 or np.nanmax(np.abs(a6), initial=0.0) > 10 \
                 or abs(np.nan_to_num(v6[5])) > 10:
             raise ValueError("velocity or acceleration beyond 10 m/s, 10 m/s^2, 10 rad/s")
-        if not use_yaw and not use_rate:
-            p6[5] = v._target[5]
+        # neither yaw nor yaw rate: the heading stays NaN, "free" (held, or with GUID_CUR_HDG
+        # turned with the current)
         t = self._setpoint_time(time_boot_ms)
         stream = use_vel or use_acc
         v.guided_position(p6, v6, a6, t=t, stream=stream)
