@@ -12,7 +12,7 @@ import numpy as np
 from autopilot.links.csv_log import read_csv
 from tests.mavclient import Gcs, mavutil
 from tests.test_guidance import local_wp
-from tests.test_mission_protocol import client, same
+from tests.test_mission_protocol import client, same, upload_at_speed
 
 ml = mavutil.mavlink
 AUTO, GUIDED, SURFACE = 3, 4, 9
@@ -30,11 +30,7 @@ def test_kill_9_autopilot_in_auto_then_restart(stack, figure) -> None:
     s, gcs = stack(sitl=False)
     sitl_with_short_lockstep_wait(s, s.tmp / "sitl.csv")
     mission = [local_wp(0, 0.0, 0.0, 1.0), local_wp(1, 4.0, 0.0, 1.0)]
-    c = client(s.port)
-    c.upload(mission)
-    c.close()
-    gcs.mav.param_set_send(1, 1, b"MIS_SPEED", 0.3, ml.MAV_PARAM_TYPE_REAL32)
-    gcs.recv("PARAM_VALUE", 5, cond=lambda m: m.param_id == "MIS_SPEED")
+    upload_at_speed(s.port, gcs, mission, 0.3)
     assert gcs.command(ml.MAV_CMD_DO_SET_MODE, 1, AUTO, 0).result == 0
     assert gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
     assert gcs.recv("MISSION_ITEM_REACHED", 60).seq == 0

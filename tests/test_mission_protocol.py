@@ -48,6 +48,15 @@ def client(port: int) -> MissionClient:
     return c
 
 
+def upload_at_speed(port: int, gcs: Gcs, mission: list[MissionItem], speed: float) -> None:
+    """Upload ``mission`` and set MIS_SPEED (slow legs, so a test can act in the middle)."""
+    c = client(port)
+    c.upload(mission)
+    c.close()
+    gcs.mav.param_set_send(1, 1, b"MIS_SPEED", speed, ml.MAV_PARAM_TYPE_REAL32)
+    gcs.recv("PARAM_VALUE", 5, cond=lambda m: m.param_id == "MIS_SPEED")
+
+
 def test_upload_download_restart(stack) -> None:
     s, gcs = stack(sitl=False)
     r = run_cli("uuv-mission", "--url", f"udpout:127.0.0.1:{s.port}", "--quiet", "upload",

@@ -16,7 +16,7 @@ from tests.fuzz_mavlink import Fuzzer
 from tests.mavclient import mavutil
 from tests.test_guidance import local_wp
 from tests.test_mavlink_guided import dive_to, guided_armed
-from tests.test_mission_protocol import client, same
+from tests.test_mission_protocol import client, same, upload_at_speed
 
 ml = mavutil.mavlink
 CASES = int(os.environ.get("UUV_FUZZ_CASES", "4000"))
@@ -26,11 +26,7 @@ SEED = int(os.environ.get("UUV_FUZZ_SEED", "1"))
 def test_mavlink_fuzz_against_the_flying_vehicle(stack, figure) -> None:
     s, gcs = stack(speedup=2.0)
     mission = [local_wp(0, 0.0, 0.0, 0.5), local_wp(1, 1.0, 0.0, 0.5)]
-    c = client(s.port)
-    c.upload(mission)
-    c.close()
-    gcs.mav.param_set_send(1, 1, b"MIS_SPEED", 0.3, ml.MAV_PARAM_TYPE_REAL32)
-    gcs.recv("PARAM_VALUE", 5, cond=lambda m: m.param_id == "MIS_SPEED")
+    upload_at_speed(s.port, gcs, mission, 0.3)
     guided_armed(gcs)
     dive_to(gcs, 0.5)
     params_before = s.param_file.read_text()
