@@ -10,10 +10,7 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
-from autopilot.core.model import Vec
-from autopilot.core.thrust_curve import thrust_from_command
+from autopilot.core.thrust_curve import thrusts_from_command
 from autopilot.links.dronecan.messages import EscStatus
 from autopilot.vehicle.param_registry import ParamSet
 
@@ -27,33 +24,40 @@ class EscBank:
         self.rpm_max = params["ESC_RPM_MAX"]
         self.voltage = params["ESC_VOLT"]
         self.amp_max = params["ESC_AMP_MAX"]
-        self._thrust = np.zeros(N_ESC)
-        self._last_cmd_t = np.full(N_ESC, -math.inf)
+        # Python floats, not arrays: this runs on every lockstep step, where numpy's per-call
+        # overhead on six numbers is most of the cost
+        self._thrust = [0.0] * N_ESC
+        self._last_cmd_t = [-math.inf] * N_ESC
         self.commands = 0
         self.timeouts = 0
-        self._timed_out = np.zeros(N_ESC, dtype=bool)
+        self._timed_out = [False] * N_ESC
 
     def command(self, cmd: tuple[int, ...], t: float) -> None:
         """Apply a RawCommand heard at simulation time t (indices beyond len(cmd) unchanged)."""
         n = min(len(cmd), N_ESC)
-        self._thrust[:n] = thrust_from_command(cmd[:n], self.full_scale)
-        self._last_cmd_t[:n] = t
-        self._timed_out[:n] = False
+        self._thrust[:n] = thrusts_from_command(cmd[:n], self.full_scale)
+        self._last_cmd_t[:n] = [t] * n
+        self._timed_out[:n] = [False] * n
         self.commands += 1
 
-    def thrust(self, t: float) -> Vec:
-        """Thrusts (N) produced over the step starting at t."""
-        stale = (t - self._last_cmd_t) > self.timeout + 1e-9
-        newly = stale & ~self._timed_out
-        if newly.any():
-            self.timeouts += int(newly.sum())
-            self._timed_out |= newly
-        return np.where(stale, 0.0, self._thrust)
+    def _stale(self, t: float) -> list[bool]:
+        limit = self.timeout + 1e-9
+        return [t - c > limit for c in self._last_cmd_t]
+
+    def thrust(self, t: float) -> list[float]:
+        """Thrusts (N) produced over the step starting at t; counts ESCs newly timed out."""
+        stale = self._stale(t)
+        for i, s in enumerate(stale):
+            if s and not self._timed_out[i]:
+                self.timeouts += 1
+                self._timed_out[i] = True
+        return [0.0 if s else T for s, T in zip(stale, self._thrust)]
 
     def status(self, t: float) -> list[EscStatus]:
+        """esc.Status of each ESC at t (a query: counts nothing)."""
         out = []
-        for i, T in enumerate(self.thrust(t)):
-            frac = min(abs(T) / self.full_scale, 1.0)
+        for i, (stale, T) in enumerate(zip(self._stale(t), self._thrust)):
+            frac = 0.0 if stale else min(abs(T) / self.full_scale, 1.0)
             rpm = int(round(math.copysign(self.rpm_max * math.sqrt(frac), T)))
             out.append(EscStatus(
                 error_count=0, voltage=self.voltage, current=self.amp_max * frac**1.5,

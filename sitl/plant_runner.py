@@ -49,16 +49,17 @@ class PlantRunner:
         """Current velocity (NED, m/s) applied over the coming step."""
         return self.current.velocity_ned()
 
-    def step(self, thrust: Vec) -> None:
+    def step(self, thrust: Vec | list[float]) -> None:
         """Advance one step with the thrusts (N) held over [t, t + dt)."""
         vc = self.current.velocity_ned()
         if self._scalar is not None:
+            T = thrust.tolist() if isinstance(thrust, np.ndarray) else thrust
             e, n = self._scalar_step(self._scalar, self.eta.tolist(), self.nu.tolist(),
-                                     self._mixer.wrench(thrust.tolist()), vc.tolist(), self.dt)
+                                     self._mixer.wrench(T), vc.tolist(), self.dt)
             eta, nu = np.array(e), np.array(n)
         else:
-            eta, nu = self._step(self.model, self.eta, self.nu, self.geom.B @ thrust, vc,
-                                 self.dt)
+            eta, nu = self._step(self.model, self.eta, self.nu,
+                                 self.geom.B @ np.asarray(thrust, dtype=float), vc, self.dt)
         self.current.advance()
         self.k += 1
         if not (np.isfinite(eta).all() and np.isfinite(nu).all()):

@@ -8,6 +8,9 @@ Clock (DESIGN.md section 3):
   the sample's transfer ID. On a timeout the ESCs hold their last command (their own timeout,
   in simulation time, still applies) and the miss is counted. Before the first answer the SITL
   waits for the autopilot, re-publishing the first sample.
+* ESC status (ESC_STAT_HZ) goes out right after the navigation sample, while the autopilot
+  computes its answer, so it stays off the lockstep round trip; it reports the commands in
+  force before that answer.
 * paced (``speedup`` N > 0): step k is due at wall time k dt / N; commands heard meanwhile
   apply to the step, as on a real bus. N = 1 is real time.
 """
@@ -95,7 +98,7 @@ class SitlProcess:
             # busy-poll briefly (the answer usually comes within a millisecond), then block
             self._handle(self.node.poll(0.0 if now < spin_until else left), t)
 
-    def _publish_status(self, t: float, wall: float) -> None:
+    def _publish_status(self, t: float) -> None:
         for st in self.escs.status(t):
             self.node.publish(st, self.esc_id)
 
@@ -120,6 +123,9 @@ class SitlProcess:
                 self._node_status(wall)
                 next_node_status += 1.0
             tid = self.node.publish(self.nav.solution(t, plant.eta, plant.nu), self.nav_id)
+            if k % self.status_every == 0:
+                # while the autopilot computes its answer: off the lockstep round trip
+                self._publish_status(t)
             if waiting_for_autopilot:
                 if not self._start_handshake(tid, t):
                     break
@@ -134,15 +140,14 @@ class SitlProcess:
                 due = wall0 + (k + 1) * dt / self.speedup
                 while (left := due - time.monotonic()) > 0 and not self.stop_requested:
                     self._handle(self.node.poll(left), t)
-                self._handle(self.node.poll(0.0), t)
+                while items := self.node.poll(0.0):  # everything heard by the due time
+                    self._handle(items, t)
                 if time.monotonic() - due > dt / self.speedup:
                     self.report.overruns += 1
             thrust = self.escs.thrust(t)
-            if k % self.status_every == 0:
-                self._publish_status(t, wall)
             if self.log is not None:
                 self.log.write_row([t, *plant.eta.tolist(), *plant.nu.tolist(), *NAN6,
-                                    *thrust.tolist(), *NAN6, *NAN6,
+                                    *thrust, *NAN6, *NAN6,
                                     *plant.current_ned().tolist()])
             plant.step(thrust)
             k += 1

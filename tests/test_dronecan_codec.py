@@ -18,6 +18,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from autopilot.links.dronecan import messages as M
+from autopilot.links.dronecan.bits import BitWriter
 from autopilot.links.dronecan import transport as T
 
 f64 = st.floats(width=64)
@@ -195,3 +196,17 @@ def test_short_navigation_payloads_raise_value_error(n: int) -> None:
     for decode in (M.decode_nav, M.decode_nav_fast):
         with pytest.raises(ValueError):
             decode(data)
+
+
+@settings(max_examples=300)
+@given(st.lists(st.integers(-20000, 20000), max_size=20))
+def test_raw_command_fast_path_saturates_as_the_bit_writer(cmd: list[int]) -> None:
+    # The tail-array fast path inlines BitWriter.int(c, 14): the same saturation to
+    # -8192 ... 8191 and the same bytes, also for values out of range; decoding gives back
+    # the saturated values.
+    w = BitWriter()
+    for c in cmd:
+        w.int(c, 14)
+    assert M.encode_raw_command(M.RawCommand(tuple(cmd))) == w.to_bytes()
+    back = M.decode_raw_command(w.to_bytes())
+    assert back.cmd == tuple(min(max(c, -8192), 8191) for c in cmd)

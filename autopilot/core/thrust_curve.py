@@ -8,6 +8,8 @@ thruster is characterised; both the autopilot and the simulated ESCs use this mo
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from autopilot.core.model import Vec
@@ -15,11 +17,26 @@ from autopilot.core.model import Vec
 CMD_FULL_SCALE = 8191
 
 
-def command_from_thrust(thrust: Vec, full_scale: float) -> tuple[int, ...]:
-    cmd = np.rint(np.clip(thrust / full_scale, -1.0, 1.0) * CMD_FULL_SCALE)
-    return tuple(int(c) for c in cmd)
+def command_from_thrust(thrust: Vec | Sequence[float], full_scale: float) -> tuple[int, ...]:
+    """round(8191 T / T_fs) clipped to full scale; a NaN thrust is a ValueError (never a
+    command). Python floats, the hot path of every control step: round() is round-half-even
+    as np.rint, so this equals np.rint(np.clip(thrust / full_scale, -1, 1) * 8191)."""
+    values = thrust.tolist() if isinstance(thrust, np.ndarray) else thrust
+    out = []
+    for T in values:
+        x = T / full_scale
+        if x != x:
+            raise ValueError("thrust is NaN")
+        out.append(round((1.0 if x > 1.0 else -1.0 if x < -1.0 else x) * CMD_FULL_SCALE))
+    return tuple(out)
 
 
 def thrust_from_command(cmd: tuple[int, ...] | Vec, full_scale: float) -> Vec:
     c = np.clip(np.asarray(cmd, dtype=float), -CMD_FULL_SCALE, CMD_FULL_SCALE)
     return c * (full_scale / CMD_FULL_SCALE)
+
+
+def thrusts_from_command(cmd: Sequence[int], full_scale: float) -> list[float]:
+    """thrust_from_command with Python floats (the simulated ESCs, every step)."""
+    scale = full_scale / CMD_FULL_SCALE
+    return [float(max(-CMD_FULL_SCALE, min(CMD_FULL_SCALE, c))) * scale for c in cmd]

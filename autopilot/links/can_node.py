@@ -73,11 +73,17 @@ class CanNode:
         return transfer_id
 
     def poll(self, timeout: float | None) -> list[Received]:
-        """Wait up to ``timeout`` for a frame, then drain what is queued; decoded transfers."""
+        """Wait up to ``timeout`` for a frame, then read queued frames until one transfer
+        completes (or none are left); the decoded transfers.
+
+        Returning at the first complete transfer lets the caller answer a navigation sample
+        before it reads the frames queued behind it (ESC status, for example)."""
         out: list[Received] = []
         frame = self._recv(timeout)
         while frame is not None:
             self._handle(frame, out)
+            if out:
+                break
             frame = self._recv(0.0)
         return out
 

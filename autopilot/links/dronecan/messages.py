@@ -108,22 +108,35 @@ class RawCommand:
 
 def encode_raw_command(m: RawCommand, tao: bool = True) -> bytes:
     _check_len("cmd", m.cmd, 20)
+    if tao:  # the hot path (every control step): the loop of BitWriter.int, inlined
+        acc = 0
+        for c in m.cmd:
+            v = (-8192 if c < -8192 else 8191 if c > 8191 else int(c)) & 0x3FFF
+            acc = (acc << 14) | ((v & 0xFF) << 6) | (v >> 8)  # low byte first (v0 order)
+        nbits = 14 * len(m.cmd)
+        pad = -nbits % 8
+        return (acc << pad).to_bytes((nbits + pad) // 8, "big")
     w = BitWriter()
-    if not tao:
-        w.uint(len(m.cmd), _len_bits(20))
+    w.uint(len(m.cmd), _len_bits(20))
     for c in m.cmd:
         w.int(c, 14)
     return w.to_bytes()
 
 
 def decode_raw_command(payload: bytes, tao: bool = True) -> RawCommand:
+    if tao:  # the hot path: BitReader.int(14) inlined
+        n = min(8 * len(payload) // 14, 20)
+        big = int.from_bytes(payload, "big") >> (8 * len(payload) - 14 * n)
+        out = []
+        for i in range(n - 1, -1, -1):
+            s = (big >> (14 * i)) & 0x3FFF
+            v = ((s >> 6) & 0xFF) | ((s & 0x3F) << 8)
+            out.append(v - 0x4000 if v >= 0x2000 else v)
+        return RawCommand(tuple(out))
     r = BitReader(payload)
-    if tao:
-        n = min(r.remaining // 14, 20)
-    else:
-        n = r.uint(_len_bits(20))
-        if n > 20:
-            raise ValueError(f"cmd length {n} > 20")
+    n = r.uint(_len_bits(20))
+    if n > 20:
+        raise ValueError(f"cmd length {n} > 20")
     return RawCommand(tuple(r.int(14) for _ in range(n)))
 
 
