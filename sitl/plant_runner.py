@@ -6,6 +6,8 @@ integrate exactly the same equations with the same current realisation.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from autopilot.core import scalar
@@ -56,12 +58,14 @@ class PlantRunner:
             T = thrust.tolist() if isinstance(thrust, np.ndarray) else thrust
             e, n = self._scalar_step(self._scalar, self.eta.tolist(), self.nu.tolist(),
                                      self._mixer.wrench(T), vc.tolist(), self.dt)
+            finite = all(map(math.isfinite, e)) and all(map(math.isfinite, n))
             eta, nu = np.array(e), np.array(n)
         else:
             eta, nu = self._step(self.model, self.eta, self.nu,
                                  self.geom.B @ np.asarray(thrust, dtype=float), vc, self.dt)
+            finite = bool(np.isfinite(eta).all() and np.isfinite(nu).all())
         self.current.advance()
         self.k += 1
-        if not (np.isfinite(eta).all() and np.isfinite(nu).all()):
+        if not finite:
             raise SimulationDiverged(f"state became non-finite at t = {self.t:.2f} s")
         self.eta, self.nu = eta, nu

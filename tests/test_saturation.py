@@ -3,6 +3,8 @@ saturation-aware adaptation and the disturbance observer (pinned figures), the p
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -68,7 +70,7 @@ def test_priority_allocation_keeps_attitude_where_clipping_rolls(geom: ThrusterG
 
 
 def test_saturation_aware_law_freezes_growth_and_leaks(gains) -> None:
-    g = type(gains)(**{**gains.__dict__, "saturation_aware": True, "leak": 0.1})
+    g = dataclasses.replace(gains, saturation_aware=True, leak=0.1)
     K1 = np.array(g.K1_0) + 1.0
     s = np.full(6, 1.0)  # far from the surface: (28) says grow on every axis
     unmet = np.array([True, True, False, False, False, False])

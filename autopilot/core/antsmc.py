@@ -7,7 +7,7 @@ the adaptive gain K1 as its only state; time, states, reference and gains are pu
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,6 +30,18 @@ class AntsmcGains:
     K1_0: Vec  # initial adaptive gain (ERRATA 10)
     saturation_aware: bool = False  # adaptation frozen on axes whose tau was not met
     leak: float = 0.0  # 1/s: sigma-modification, K1 pulled back toward K1_0
+    # the same gains as tuples of Python floats, for the scalar fast path (autopilot.core.scalar)
+    alpha_f: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    beta_f: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    K2_f: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    k_alpha_f: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    mu_f: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    K_min_f: tuple[float, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for name in ("alpha", "beta", "K2", "k_alpha", "mu", "K_min"):
+            values = tuple(float(x) for x in np.broadcast_to(getattr(self, name), 6))
+            object.__setattr__(self, f"{name}_f", values)
 
 
 def sig(x: Vec, a: Vec | float) -> Vec:
@@ -133,15 +145,18 @@ class Antsmc:
         if self._scalar is not None:
             from autopilot.core import scalar
 
+            K1 = self.K1.tolist()
             t, sl = scalar.antsmc_tau(self._scalar, self.gains, eta.tolist(), nu.tolist(),
                                       ref.eta.tolist(), ref.eta_dot.tolist(),
-                                      ref.eta_ddot.tolist(), self.K1.tolist())
+                                      ref.eta_ddot.tolist(), K1)
             tau, s = np.array(t), np.array(sl)
+            rate = np.array(scalar.K1_rate(self.gains, K1, sl))
         else:
             tau, s = control_tau(self.model, self.gains, eta, nu, ref, self.K1)
+            rate = K1_rate(self.gains, self.K1, s)
         self.s = s
         self.K1_k = self.K1
-        self._rate = K1_rate(self.gains, self.K1, s)
+        self._rate = rate
         return tau
 
     def actuated(self, unmet: NDArray[np.bool_]) -> None:

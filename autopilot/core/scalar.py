@@ -188,7 +188,7 @@ def antsmc_tau(sm: ScalarModel, gains: AntsmcGains, eta: Any, nu: Any,
     ed = (R[0] * u + R[1] * v + R[2] * w, R[3] * u + R[4] * v + R[5] * w,
           R[6] * u + R[7] * v + R[8] * w,
           p + sf * tt * q + cf * tt * r, cf * q - sf * r, (sf * q + cf * r) / ct)
-    al, be, K2 = gains.alpha, gains.beta, gains.K2
+    al, be, K2 = gains.alpha_f, gains.beta_f, gains.K2_f
     wv = [0.0] * 6
     s = [0.0] * 6
     # f = J M^-1 (-C nu - D nu - g) + J_dot nu, nominal model (no current, no surface)
@@ -223,11 +223,11 @@ def antsmc_tau(sm: ScalarModel, gains: AntsmcGains, eta: Any, nu: Any,
         if i >= 3:
             e = ops.wrap(e)
         e_dot = ref_dot[i] - ed[i]
-        bi, ai = float(be[i]), float(al[i])
+        bi, ai = be[i], al[i]
         si = e + ai * sig(e_dot, bi)
         s[i] = si
         delta = sig(e_dot, 2.0 - bi) / (ai * bi)
-        u_a = -K1[i] * sig(si, 0.5) - float(K2[i]) * si
+        u_a = -K1[i] * sig(si, 0.5) - K2[i] * si
         wv[i] = ref_ddot[i] - f[i] + delta - u_a
     # tau = M J^-1 w with J^-1 = blockdiag(R^T, T^-1)
     x0 = R[0] * wv[0] + R[3] * wv[1] + R[6] * wv[2]
@@ -240,13 +240,14 @@ def antsmc_tau(sm: ScalarModel, gains: AntsmcGains, eta: Any, nu: Any,
 
 
 def K1_rate(gains: AntsmcGains, K1: Sequence[float], s: Sequence[float]) -> F6:
-    """antsmc.K1_rate, eq. (28) as printed (ERRATA 9)."""
+    """antsmc.K1_rate, eq. (28) as printed (ERRATA 9); NaN where s is NaN, as np.sign."""
     out = []
+    kmin_, mu, ka = gains.K_min_f, gains.mu_f, gains.k_alpha_f
     for i in range(6):
-        kmin = float(gains.K_min[i])
+        kmin = kmin_[i]
         if K1[i] > kmin:
-            d = abs(s[i]) - float(gains.mu[i])
-            out.append(float(gains.k_alpha[i]) * (1.0 if d > 0 else -1.0 if d < 0 else 0.0))
+            d = abs(s[i]) - mu[i]
+            out.append(ka[i] * (1.0 if d > 0 else -1.0 if d < 0 else 0.0 if d == 0 else d))
         else:
             out.append(kmin)
     return out
