@@ -8,6 +8,7 @@ For random messages of every type used (hypothesis), on classic CAN and CAN FD:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import struct
 
@@ -181,21 +182,41 @@ def test_navigation_solution_is_13_classic_frames() -> None:
 
 
 @settings(max_examples=500)
-@given(nav_strategy)
-def test_fast_navigation_codec_equals_the_generic_one(m: M.GlobalNavigationSolution) -> None:
+@given(nav_strategy, st.booleans())
+def test_fast_navigation_codec_equals_the_generic_one(m: M.GlobalNavigationSolution,
+                                                      tao: bool) -> None:
     # The struct-based fast path (the hot message) against the generic bit writer/reader, which
-    # the tests above prove against the dronecan package.
-    data = M.encode_nav(m)
-    assert M.encode_nav_fast(m) == data
-    assert same_bits(ours_flat(M.decode_nav_fast(data)), ours_flat(M.decode_nav(data)))
+    # the tests above prove against the dronecan package; tao False is CAN FD framing (the
+    # velocity_covariance keeps its 6-bit length, shifting the bits after it once more).
+    data = M.encode_nav(m, tao)
+    assert M.encode_nav_fast(m, tao) == data
+    assert same_bits(ours_flat(M.decode_nav_fast(data, tao)), ours_flat(M.decode_nav(data, tao)))
 
 
+@pytest.mark.parametrize("tao", [True, False])
 @pytest.mark.parametrize("n", [0, 1, 56, 57, 58, 87])
-def test_short_navigation_payloads_raise_value_error(n: int) -> None:
-    data = M.encode_nav(M.GlobalNavigationSolution(1, 2, 3, 4, 5))[:n]
+def test_short_navigation_payloads_raise_value_error(n: int, tao: bool) -> None:
+    data = M.encode_nav(M.GlobalNavigationSolution(1, 2, 3, 4, 5), tao)[:n]
     for decode in (M.decode_nav, M.decode_nav_fast):
         with pytest.raises(ValueError):
-            decode(data)
+            decode(data, tao)
+
+
+@settings(max_examples=300)
+@given(nav_strategy, st.integers(37, 63))
+def test_fd_navigation_length_beyond_36_raises(m: M.GlobalNavigationSolution, n: int) -> None:
+    # With CAN FD framing the velocity_covariance length is on the wire (6 bits, 0 ... 63);
+    # more than the 36 the DSDL allows is a malformed transfer for both decoders.
+    data = M.encode_nav(dataclasses.replace(m, velocity_covariance=()), tao=False)
+    nbits = 8 * len(data)
+    big = int.from_bytes(data, "big")
+    # the 6-bit length sits right after linear_acceleration_body
+    pos = 456 + 6 + 16 * len(m.pose_covariance) + 240
+    big |= n << (nbits - pos - 6)
+    bad = big.to_bytes(len(data), "big") + bytes(2 * n)
+    for decode in (M.decode_nav, M.decode_nav_fast):
+        with pytest.raises(ValueError):
+            decode(bad, False)
 
 
 @settings(max_examples=300)

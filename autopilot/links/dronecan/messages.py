@@ -229,55 +229,73 @@ def _f16(x: float) -> int:
     return _F16_NAN if x != x and math.copysign(1.0, x) > 0 else f16_bits(x)
 
 
-def encode_nav_fast(m: GlobalNavigationSolution) -> bytes:
-    """encode_nav(m, tao=True), faster."""
+def encode_nav_fast(m: GlobalNavigationSolution, tao: bool = True) -> bytes:
+    """encode_nav(m, tao), faster."""
     qx, qy, qz, qw = (_clamp32(v) for v in m.orientation_xyzw)
     head = _NAV_HEAD.pack(
         (m.timestamp_us & 0xFFFFFFFFFFFFFF).to_bytes(7, "little"), _clamp64(m.longitude),
         _clamp64(m.latitude), _clamp32(m.height_ellipsoid), _clamp32(m.height_msl),
         _clamp32(m.height_agl), _clamp32(m.height_baro), _f16(m.qnh_hpa), qx, qy, qz, qw)
-    n_pose = len(m.pose_covariance)
+    n_pose, n_vel = len(m.pose_covariance), len(m.velocity_covariance)
     _check_len("pose_covariance", m.pose_covariance, 36)
     _check_len("velocity_covariance", m.velocity_covariance, 36)
-    rest = struct.pack(
-        f"<{n_pose}H6f3H{len(m.velocity_covariance)}H",
+    mid = struct.pack(
+        f"<{n_pose}H6f3H",
         *(_f16(c) for c in m.pose_covariance),
         *(_clamp32(v) for v in m.linear_velocity_body),
         *(_clamp32(v) for v in m.angular_velocity_body),
-        *(_f16(v) for v in m.linear_acceleration_body),
-        *(_f16(c) for c in m.velocity_covariance))
-    nbits = 6 + 8 * len(rest)
+        *(_f16(v) for v in m.linear_acceleration_body))
+    vel = struct.pack(f"<{n_vel}H", *(_f16(c) for c in m.velocity_covariance))
+    tail = (n_pose << (8 * len(mid))) | int.from_bytes(mid, "big")
+    nbits = 6 + 8 * len(mid)
+    if not tao:  # the last array keeps its 6-bit length (CAN FD, no tail array optimisation)
+        tail = (tail << 6) | n_vel
+        nbits += 6
+    tail = (tail << (8 * len(vel))) | int.from_bytes(vel, "big")
+    nbits += 8 * len(vel)
     pad = -nbits % 8
-    tail = ((n_pose << (8 * len(rest))) | int.from_bytes(rest, "big")) << pad
-    return head + tail.to_bytes((nbits + pad) // 8, "big")
+    return head + (tail << pad).to_bytes((nbits + pad) // 8, "big")
 
 
-def decode_nav_fast(payload: bytes) -> GlobalNavigationSolution:
-    """decode_nav(payload, tao=True), faster."""
+def decode_nav_fast(payload: bytes, tao: bool = True) -> GlobalNavigationSolution:
+    """decode_nav(payload, tao), faster."""
     if len(payload) < _NAV_HEAD.size + 1:
         raise ValueError(f"payload too short for a navigation solution: {len(payload)} bytes")
     ts, lon, lat, h_ell, h_msl, h_agl, h_baro, qnh, qx, qy, qz, qw = _NAV_HEAD.unpack_from(payload)
     body = payload[_NAV_HEAD.size:]
     nb = len(body)
+    total = 8 * nb
+    mask = (1 << total) - 1
     big = int.from_bytes(body, "big")
-    n_pose = big >> (8 * nb - 6)
+    n_pose = big >> (total - 6)
     if n_pose > 36:
         raise ValueError(f"pose_covariance length {n_pose} > 36")
-    rest = ((big << 6) & ((1 << (8 * nb)) - 1)).to_bytes(nb, "big")  # re-aligned after the length
-    spare = 8 * nb - 6 - 16 * n_pose - 240  # bits left for the tail array after the fixed fields
-    if spare < 0:
+    pos = 6 + 16 * n_pose + 240  # bits up to the end of linear_acceleration_body
+    if pos > total:
         raise ValueError("payload too short for a navigation solution")
-    n_vel = min(spare // 16, 36)
-    vals = struct.unpack_from(f"<{n_pose}H6f3H{n_vel}H", rest)
+    # re-aligned after the length: byte-aligned fields again
+    mid = struct.unpack_from(f"<{n_pose}H6f3H", ((big << 6) & mask).to_bytes(nb, "big"))
+    if tao:
+        n_vel = min((total - pos) // 16, 36)
+    else:
+        if pos + 6 > total:
+            raise ValueError("payload too short for a navigation solution")
+        n_vel = (big >> (total - pos - 6)) & 0x3F
+        pos += 6
+        if n_vel > 36:
+            raise ValueError(f"velocity_covariance length {n_vel} > 36")
+        if pos + 16 * n_vel > total:
+            raise ValueError("payload too short for a navigation solution")
+    vel = struct.unpack_from(f"<{n_vel}H", ((big << pos) & mask).to_bytes(nb, "big"))
     f16v = f16_value
-    pose = tuple(f16v(h) for h in vals[:n_pose])
-    lin = vals[n_pose:n_pose + 3]
-    ang = vals[n_pose + 3:n_pose + 6]
-    acc = tuple(f16v(h) for h in vals[n_pose + 6:n_pose + 9])
-    vel = tuple(f16v(h) for h in vals[n_pose + 9:])
+    pose = tuple(f16v(h) for h in mid[:n_pose])
+    lin = mid[n_pose:n_pose + 3]
+    ang = mid[n_pose + 3:n_pose + 6]
+    acc = tuple(f16v(h) for h in mid[n_pose + 6:])
     return GlobalNavigationSolution(
         int.from_bytes(ts, "little"), lon, lat, h_ell, h_msl, h_agl, h_baro, f16v(qnh),
-        (qx, qy, qz, qw), pose, lin, ang, acc, vel)  # type: ignore[arg-type]
+        (qx, qy, qz, qw), pose, lin, ang, acc,  # type: ignore[arg-type]
+        tuple(f16v(h) for h in vel))
 
 
 def _clamp32(x: float) -> float:
@@ -306,16 +324,8 @@ class MessageType:
         object.__setattr__(self, "base_crc", crc16(self.signature.to_bytes(8, "little")))
 
 
-def _encode_nav(m: GlobalNavigationSolution, tao: bool = True) -> bytes:
-    return encode_nav_fast(m) if tao else encode_nav(m, tao)
-
-
-def _decode_nav(payload: bytes, tao: bool = True) -> GlobalNavigationSolution:
-    return decode_nav_fast(payload) if tao else decode_nav(payload, tao)
-
-
 NAV = MessageType("uavcan.navigation.GlobalNavigationSolution", 2000, 0x463B10CCCBE51C3D,
-                  _encode_nav, _decode_nav, GlobalNavigationSolution)
+                  encode_nav_fast, decode_nav_fast, GlobalNavigationSolution)
 RAW_COMMAND = MessageType("uavcan.equipment.esc.RawCommand", 1030, 0x217F5C87D7EC951D,
                           encode_raw_command, decode_raw_command, RawCommand)
 ESC_STATUS = MessageType("uavcan.equipment.esc.Status", 1034, 0xA9AF28AEA2FBB254,
