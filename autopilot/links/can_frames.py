@@ -135,8 +135,8 @@ class UdpMulticastIO:
                 return Frame(int(d["arbitration_id"]), bytes(d["data"]),
                              bool(d["is_extended_id"]), bool(d.get("is_fd", False)),
                              time.monotonic())
-            except (ValueError, TypeError, KeyError, msgpack.UnpackException):
-                self.rejected += 1  # not a python-can frame: garbage on the group
+            except (ValueError, TypeError, KeyError, AttributeError, msgpack.UnpackException):
+                self.rejected += 1  # not a python-can frame (not even a map): garbage
                 continue
 
     def close(self) -> None:
