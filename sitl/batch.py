@@ -5,7 +5,9 @@ Every state component is an array over the runs; the equations are the ones of
 computation as ``simulate`` (ANTSMC, forward Euler or the paper scenario's settings) up to
 floating-point rounding of numpy's elementwise functions (tests: pose within 1e-9 relative).
 Metrics are accumulated on the fly (the definitions of ``sitl.metrics``), so memory stays at a
-few arrays per run plus the pre-drawn current noise.
+few arrays per run plus the pre-drawn current noise. What neither this batch nor the compiled
+kernel implements (PID, RK4, the saturation-aware options) runs seed by seed on the Python
+paths of ``simulate``, with the same metrics and outputs (``vectorised`` says which).
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ from autopilot.vehicle.param_registry import ParamSet
 from sitl.metrics import S_BAND, T_SETTLE
 
 Arr = NDArray[np.float64]
+# rmse, max, att x3, reach, sat, chatter, T^2, peak x6, exceeded, final eta x6 (as the kernel)
+N_ROW = 1 + 1 + 3 + 1 + 1 + 1 + 1 + 6 + 1 + 6
 
 
 @dataclass(frozen=True)
@@ -48,16 +52,43 @@ def current_noise(seeds: Sequence[int], n: int, sigma: float) -> Arr:
     return np.stack([sigma * np.random.default_rng(s).standard_normal(n) for s in seeds])
 
 
-def batch_refusal(params: ParamSet) -> str | None:
-    """Why the batch cannot run these parameters (it implements the paper's law and mixer)."""
-    if params["SIM_INTEG"] != 0:
-        return "batch runs use forward Euler (SIM_INTEG 0)"
-    extras = [n for n in ("THR_ALLOC", "ASMC_ADAPT", "ASMC_DOB_W") if params[n] != 0]
-    if extras:
-        return (f"batch runs implement the printed law and mixer; {', '.join(extras)} "
-                "(saturation-aware options) run in single runs (uuv-sim, "
-                "python -m tools.saturation_study)")
-    return None
+def vectorised(params: ParamSet, controller: str) -> bool:
+    """Whether the vectorised batch (and the compiled kernel) implement this configuration:
+    the printed ANTSMC with the paper's mixer and forward Euler. Anything else (PID, RK4, the
+    saturation-aware options) runs as Python single runs, one per seed."""
+    return (controller == "antsmc" and params["SIM_INTEG"] == 0
+            and all(params[n] == 0 for n in ("THR_ALLOC", "ASMC_ADAPT", "ASMC_DOB_W")))
+
+
+def _batch_single_runs(params: ParamSet, seeds: Sequence[int], duration: float, scenario: str,
+                       controller: str, progress: Callable[[int], None] | None) -> BatchResult:
+    """``simulate`` seed by seed, with the metrics of ``sitl.metrics`` (the definitions the
+    vectorised batch accumulates on the fly); a run that diverges gets NaN metrics."""
+    from sitl.metrics import compute_metrics, disturbance_history
+    from sitl.simulation import SimulationDiverged, simulate_python
+
+    model = config.vehicle_model(params)
+    authority = thrust_authority(config.thruster_geometry(params))
+    n = int(round(duration / params["SIM_DT"]))
+    rows = []
+    for j, seed in enumerate(seeds):
+        p = params.copy()
+        p.set("SIM_SEED", int(seed))
+        try:
+            r, plant = simulate_python(p, duration, controller, scenario)
+        except SimulationDiverged:
+            rows.append([np.nan] * N_ROW)
+        else:
+            m = compute_metrics(model, r.t, r.eta, r.eta_d, r.thrust, r.saturated, r.s,
+                                r.vc_ned)
+            gamma = disturbance_history(model, r.eta, r.vc_ned)
+            exceeded = bool(np.any(np.abs(gamma) > authority))
+            rows.append([m.rmse_pos, m.max_pos_err, *m.max_att_err, m.reach_time,
+                         m.sat_fraction, m.chattering, m.mean_sq_thrust, *m.peak_disturbance,
+                         float(exceeded), *plant.eta.tolist()])
+        if progress is not None:
+            progress((j + 1) * n // len(seeds) - 1)
+    return _result(seeds, np.array(rows, dtype=float).reshape(len(seeds), N_ROW))
 
 
 def _batch_compiled(params: ParamSet, seeds: Sequence[int], duration: float, scenario: str,
@@ -76,7 +107,11 @@ def _batch_compiled(params: ParamSet, seeds: Sequence[int], duration: float, sce
         rows.append(m)
         if progress is not None:
             progress((j + 1) * n // len(seeds) - 1)
-    M = np.array(rows).reshape(len(seeds), kernel.N_METRICS)
+    return _result(seeds, np.array(rows).reshape(len(seeds), kernel.N_METRICS))
+
+
+def _result(seeds: Sequence[int], M: Arr) -> BatchResult:
+    """A BatchResult from rows in the kernel's metric order (sitl/kernel.py N_METRICS)."""
     return BatchResult(seeds=np.asarray(seeds), rmse_pos=M[:, 0], max_pos_err=M[:, 1],
                        max_att_err=M[:, 2:5], reach_time=M[:, 5], sat_fraction=M[:, 6],
                        chattering=M[:, 7], mean_sq_thrust=M[:, 8], peak_disturbance=M[:, 9:15],
@@ -86,14 +121,14 @@ def _batch_compiled(params: ParamSet, seeds: Sequence[int], duration: float, sce
 def simulate_batch(params: ParamSet, seeds: Sequence[int], duration: float,
                    scenario: str = "paper-helix",
                    progress: Callable[[int], None] | None = None,
-                   compiled: bool = True) -> BatchResult:
+                   compiled: bool = True, controller: str = "antsmc") -> BatchResult:
     """All runs together; ``compiled`` (default): the compiled kernel run by run when it
-    covers the configuration, else the vectorised Python batch below."""
-    why = batch_refusal(params)
-    if why is not None:
-        raise ValueError(why)
+    covers the configuration, else the vectorised Python batch below; configurations that
+    neither implements (``vectorised``) run one by one on the Python paths."""
     from sitl import kernel
 
+    if not vectorised(params, controller):
+        return _batch_single_runs(params, seeds, duration, scenario, controller, progress)
     if compiled and kernel.supported(params, "antsmc", scenario):
         return _batch_compiled(params, seeds, duration, scenario, progress)
     dt = params["SIM_DT"]
@@ -217,44 +252,52 @@ def _init_worker(counter: object) -> None:
     _COUNTER = counter
 
 
-def _worker(args: tuple[dict[str, float], list[int], float, str]) -> BatchResult:
-    overrides, seeds, duration, scenario = args
+def _worker(args: tuple[dict[str, float], list[int], float, str, str]) -> BatchResult:
+    overrides, seeds, duration, scenario, controller = args
     params = ParamSet(overrides)
     counter = _COUNTER
+    reported = [0]
 
-    def tick(k: int) -> None:
-        if k % 100 == 99 and counter is not None:
+    def tick(k: int) -> None:  # k: the last step done; shared in chunks of >= 100 steps
+        step = k + 1 - reported[0]
+        if step >= 100 and counter is not None:
             with counter.get_lock():  # type: ignore[attr-defined]
-                counter.value += 100  # type: ignore[attr-defined]
+                counter.value += step  # type: ignore[attr-defined]
+            reported[0] = k + 1
 
-    return simulate_batch(params, seeds, duration, scenario, progress=tick)
+    return simulate_batch(params, seeds, duration, scenario, progress=tick,
+                          controller=controller)
 
 
 def simulate_batch_parallel(params: ParamSet, seeds: Sequence[int], duration: float,
                             scenario: str = "paper-helix", workers: int = 0,
-                            progress: Callable[[int], None] | None = None) -> BatchResult:
+                            progress: Callable[[int], None] | None = None,
+                            controller: str = "antsmc") -> BatchResult:
     """simulate_batch split over processes (runs are independent: identical results).
 
     ``workers`` 0 = one per CPU core, used only when there are enough runs to pay for the
-    processes (>= 64 per worker). ``progress`` receives the number of steps done, summed over
-    the workers.
+    processes (>= 64 per worker for the vectorised and compiled batches, where a run takes
+    milliseconds; >= 1 for Python single runs, about a second each). ``progress`` receives the
+    number of steps done, summed over the workers.
     """
     import multiprocessing as mp
     import os
 
     n_cpu = os.cpu_count() or 1
     workers = workers or n_cpu
-    workers = max(1, min(workers, len(seeds) // 64 or 1))
+    per_worker = 64 if vectorised(params, controller) else 1
+    workers = max(1, min(workers, len(seeds) // per_worker or 1))
     if workers == 1:
         return simulate_batch(params, seeds, duration, scenario,
-                              progress=None if progress is None else lambda k: progress(k + 1))
+                              progress=None if progress is None else lambda k: progress(k + 1),
+                              controller=controller)
     chunks = [list(c) for c in np.array_split(np.asarray(seeds), workers)]
     ctx = mp.get_context("spawn")
     counter = ctx.Value("q", 0)
     overrides = dict(params)
     with ctx.Pool(workers, initializer=_init_worker, initargs=(counter,)) as pool:
-        job = pool.map_async(_worker, [(overrides, [int(s) for s in c], duration, scenario)
-                                       for c in chunks])
+        job = pool.map_async(_worker, [(overrides, [int(s) for s in c], duration, scenario,
+                                        controller) for c in chunks])
         while not job.ready():
             job.wait(0.2)
             if progress is not None:

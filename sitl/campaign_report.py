@@ -30,7 +30,7 @@ def per_run_rows(b: BatchResult) -> list[dict[str, float]]:
 
 
 def write_runs_csv(path: str | os.PathLike[str], b: BatchResult,
-                   params: dict[str, float]) -> None:
+                   params: dict[str, float | str]) -> None:
     rows = per_run_rows(b)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="") as fh:

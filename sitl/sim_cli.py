@@ -144,16 +144,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def run_batch(args: argparse.Namespace, params: ParamSet) -> int:
-    from sitl.batch import batch_refusal, simulate_batch_parallel
+    from sitl.batch import simulate_batch_parallel, vectorised
     from sitl.campaign_report import distribution_plot, summary, write_runs_csv
 
     if args.runs < 1:
         fail(PROG, f"--runs must be at least 1, got {args.runs}")
-    if args.controller != "antsmc" or args.integrator == "rk4" or params["SIM_INTEG"] != 0:
-        fail(PROG, "--runs supports the ANTSMC with forward Euler (the paper's settings)")
-    why = batch_refusal(params)
-    if why is not None:
-        fail(PROG, f"--runs: {why}")
     if args.log or args.plots:
         fail(PROG, "--log and --plots are for single runs; --runs writes --runs-csv")
     first = int(params["SIM_SEED"])
@@ -167,11 +162,16 @@ def run_batch(args: argparse.Namespace, params: ParamSet) -> int:
         def progress(done: int) -> None:
             bar.update(max(0, min(done, n_steps) - bar.n))
 
+        if not vectorised(params, args.controller) and not args.quiet:
+            print(f"{PROG}: {args.controller} with these parameters runs seed by seed on the "
+                  "Python paths (about 1 s per 100 s run and core)", file=sys.stderr)
         result = simulate_batch_parallel(params, seeds, args.duration, args.scenario,
-                                         progress=progress)
+                                         progress=progress, controller=args.controller)
     try:
-        write_runs_csv(args.runs_csv, result, {n: params[n] for n in (
-            "CUR_MU", "CUR_KAPPA", "CUR_SIGMA", "SIM_DT")})
+        write_runs_csv(args.runs_csv, result, {"controller": args.controller, **{
+            n: params[n] for n in ("CUR_MU", "CUR_KAPPA", "CUR_SIGMA", "SIM_DT", "SIM_INTEG",
+                                   "ASMC_ADAPT", "ASMC_LEAK", "ASMC_DOB_W", "THR_ALLOC",
+                                   "GUID_CUR_HDG")}})
         if args.runs_plot:
             distribution_plot(args.runs_plot, result)
     except OSError as exc:

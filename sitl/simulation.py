@@ -18,7 +18,8 @@ from autopilot.vehicle.control_loop import CONTROLLERS, ControlLoop
 from autopilot.vehicle.param_registry import ParamSet
 from sitl.plant_runner import INTEGRATOR_NAMES, PlantRunner, SimulationDiverged
 
-__all__ = ["CONTROLLERS", "INTEGRATOR_NAMES", "SimResult", "SimulationDiverged", "simulate"]
+__all__ = ["CONTROLLERS", "INTEGRATOR_NAMES", "SimResult", "SimulationDiverged", "simulate",
+           "simulate_python"]
 
 
 @dataclass(frozen=True)
@@ -57,6 +58,13 @@ def simulate(
 
     if compiled and kernel.supported(params, controller, scenario):
         return _simulate_compiled(params, duration, scenario, eta0, nu0)
+    return simulate_python(params, duration, controller, scenario, eta0, nu0, fast)[0]
+
+
+def simulate_python(params: ParamSet, duration: float, controller: str = "antsmc",
+                    scenario: str = "paper-helix", eta0: Vec | None = None,
+                    nu0: Vec | None = None, fast: bool = True) -> tuple[SimResult, PlantRunner]:
+    """``simulate`` on the Python paths; also returns the plant after the last step."""
     plant = PlantRunner(params, eta0, nu0, fast)
     n = int(round(duration / plant.dt))
     if n < 1:
@@ -78,7 +86,7 @@ def simulate(
         sat_log[k], vc_log[k] = c.saturated, plant.current_ned()
         plant.step(c.thrust)
     return SimResult(t=np.arange(n) * plant.dt, saturated=sat_log, vc_ned=vc_log, dt=plant.dt,
-                     controller=controller, seed=plant.seed, **out)
+                     controller=controller, seed=plant.seed, **out), plant
 
 
 def _simulate_compiled(params: ParamSet, duration: float, scenario: str, eta0: Vec | None,

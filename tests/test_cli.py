@@ -245,6 +245,49 @@ def test_campaign_grid_is_resumable(tmp_path: Path) -> None:
     assert bad.returncode == 2 and "ASMC_K2_X: value 1e+09 is out of range" in bad.stderr
 
 
+def test_campaign_compares_controllers(tmp_path: Path) -> None:
+    # grid.controller: the printed ANTSMC (compiled kernel) against the PID baseline (Python
+    # single runs), 2 seeds each. Every row is the single run of its seed and controller: the
+    # compiled kernel equals the scalar path bit for bit (tests/test_kernel.py), and the PID
+    # rows come from the same simulate(); the CSV keeps repr-exact floats.
+    import csv
+    import json
+
+    from autopilot.vehicle import config
+    from autopilot.vehicle.param_registry import ParamSet
+    from sitl.metrics import compute_metrics
+    from sitl.simulation import simulate
+
+    f = tmp_path / "c.toml"
+    f.write_text('duration = 6.0\n[seeds]\nfirst = 7\ncount = 2\n'
+                 '[grid]\ncontroller = ["antsmc", "pid"]\n')
+    out = tmp_path / "out"
+    r = run_cli("uuv-campaign", str(f), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    with open(out / "runs.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 4
+    for row in rows:
+        controller = json.loads(row["case"])["controller"]
+        p = ParamSet({"SIM_SEED": int(row["seed"])})
+        sim = simulate(p, 6.0, controller)
+        m = compute_metrics(config.vehicle_model(p), sim.t, sim.eta, sim.eta_d, sim.thrust,
+                            sim.saturated, sim.s, sim.vc_ned)
+        assert float(row["rmse_pos"]) == pytest.approx(m.rmse_pos, rel=1e-12), controller
+        assert float(row["mean_sq_thrust"]) == pytest.approx(m.mean_sq_thrust, rel=1e-9)
+    # PID and ANTSMC differ: the case is not ignored
+    by = {json.loads(row["case"])["controller"]: float(row["rmse_pos"]) for row in rows
+          if row["seed"] == "7"}
+    assert by["pid"] != pytest.approx(by["antsmc"], rel=0.01)
+    # an unknown controller, or a controller in [random], is refused before anything runs
+    f.write_text('[grid]\ncontroller = ["lqr"]\n')
+    bad = run_cli("uuv-campaign", str(f), "--out", str(tmp_path / "o2"))
+    assert bad.returncode == 2 and "controller 'lqr' is not one of antsmc, pid" in bad.stderr
+    f.write_text('[random]\nn = 2\ncontroller = ["antsmc", "pid"]\n')
+    bad = run_cli("uuv-campaign", str(f), "--out", str(tmp_path / "o3"))
+    assert bad.returncode == 2 and "chosen in [grid]" in bad.stderr
+
+
 def test_campaign_on_a_local_dask_cluster_gives_the_local_results(tmp_path: Path) -> None:
     # The same 2 x 2 grid on a two-worker Dask cluster (127.0.0.1) and locally: identical
     # per-run rows (same batch computation per case; only the order of cases may differ).

@@ -149,16 +149,35 @@ def test_pinned_seeds(seed: int, printed: float, held: float, free: float,
     assert c.infeasible <= a.infeasible
 
 
-def test_batch_refuses_options_it_does_not_implement(tmp_path) -> None:
-    """The vectorised batch implements the printed law: the saturation-aware options must not
-    be silently ignored there."""
+def test_runs_apply_the_saturation_aware_options(tmp_path) -> None:
+    """``uuv-sim --runs`` with the saturation-aware options: the batch cannot vectorise them,
+    so it runs each seed on the Python paths (over the worker processes). Each row of the runs
+    CSV is then exactly the single run of that seed (same code, repr-exact in the CSV), and the
+    options are not silently dropped: the printed law's batch gives other figures."""
+    import csv
+
+    from autopilot.vehicle import config
+    from sitl.batch import simulate_batch
+    from sitl.metrics import compute_metrics
     from tests.conftest import run_cli
 
-    r = run_cli("uuv-sim", "--runs", "2", "--quiet", "--params",
-                str(ROOT / "params" / "saturation-aware.parm"), cwd=tmp_path)
-    assert r.returncode == 2
-    assert r.stderr.strip() == ("uuv-sim: error: --runs: batch runs implement the printed law "
-                                "and mixer; THR_ALLOC, ASMC_ADAPT, ASMC_DOB_W (saturation-aware "
-                                "options) "
-                                "run in single runs (uuv-sim, python -m "
-                                "tools.saturation_study)")
+    parm = ROOT / "params" / "saturation-aware.parm"
+    out = tmp_path / "runs.csv"
+    r = run_cli("uuv-sim", "--runs", "2", "--seed", "5", "--duration", "25", "--quiet",
+                "--params", str(parm), "--runs-csv", str(out), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    with open(out, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [int(row["seed"]) for row in rows] == [5, 6]
+    printed = simulate_batch(ParamSet(), [5, 6], 25.0)
+    for i, row in enumerate(rows):
+        p = load_parm(parm, ParamSet({"SIM_SEED": 5 + i}))
+        sim = simulate(p, 25.0)
+        m = compute_metrics(config.vehicle_model(p), sim.t, sim.eta, sim.eta_d, sim.thrust,
+                            sim.saturated, sim.s, sim.vc_ned)
+        assert float(row["rmse_pos"]) == m.rmse_pos
+        assert float(row["chattering"]) == m.chattering
+        assert float(row["reach_time"]) == m.reach_time
+        assert row["controller"] == "antsmc"
+        # seeds 5 and 6 saturate: the printed law's figures differ by far more than rounding
+        assert abs(printed.chattering[i] - m.chattering) > 0.1 * printed.chattering[i]

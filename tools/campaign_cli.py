@@ -11,14 +11,16 @@ The campaign file is TOML::
     [grid]                        # cartesian product of parameter values
     CUR_KAPPA = [0.3, 0.5]
     ASMC_K2_X = [0.8, 1.6]
+    controller = ["antsmc", "pid"]  # optional: the controllers to compare (default antsmc)
     [random]                      # or / and: n cases drawn uniformly in ranges (seeded)
     n = 10
     seed = 7
     ASMC_KA_PSI = [0.5, 3.0]
 
-Every case (one parameter set) runs its seeds as one vectorised batch (``sitl.batch``), and its
-rows are appended to ``runs.csv`` when the case is complete; a campaign started again skips
-the cases already there, so an interrupted campaign loses at most the case in progress.
+Every case (one parameter set and controller) runs its seeds as one batch (``sitl.batch``:
+compiled or vectorised for the printed ANTSMC, else Python single runs), and its rows are
+appended to ``runs.csv`` when the case is complete; a campaign started again skips the cases
+already there, so an interrupted campaign loses at most the case in progress.
 """
 
 from __future__ import annotations
@@ -35,8 +37,9 @@ from typing import Any
 import numpy as np
 
 from autopilot.cli_common import ArgumentParser, fail
+from autopilot.vehicle.control_loop import CONTROLLERS
 from autopilot.vehicle.param_registry import ParamError, ParamSet
-from sitl.batch import BatchResult, batch_refusal, simulate_batch_parallel
+from sitl.batch import BatchResult, simulate_batch_parallel
 from sitl.campaign_report import distribution_plot, per_run_rows, summary
 
 PROG = "uuv-campaign"
@@ -56,26 +59,43 @@ def load_campaign(path: Path) -> dict[str, Any]:
     return spec
 
 
-def cases(spec: dict[str, Any]) -> list[dict[str, float]]:
-    out: list[dict[str, float]] = []
+Case = dict[str, Any]  # parameter name -> float, and "controller" -> name when given
+
+
+def cases(spec: dict[str, Any]) -> list[Case]:
+    out: list[Case] = []
     grid = spec.get("grid", {})
+    for name, values in grid.items():
+        if not isinstance(values, list) or not values:
+            raise ValueError(f"grid.{name} must be a non-empty list of values, got {values!r}")
     names = sorted(grid)
     for combo in itertools.product(*(grid[n] for n in names)):
-        out.append({n: float(v) for n, v in zip(names, combo, strict=True)})
+        out.append({n: v if n == "controller" else float(v)
+                    for n, v in zip(names, combo, strict=True)})
     rnd = spec.get("random")
     if rnd:
         rng = np.random.default_rng(int(rnd.get("seed", 0)))
         ranges = {k: v for k, v in rnd.items() if k not in ("n", "seed")}
+        if "controller" in ranges:
+            raise ValueError("random.controller: the controller is chosen in [grid], not drawn")
         for _ in range(int(rnd.get("n", 0))):
             out.append({k: float(rng.uniform(lo, hi)) for k, (lo, hi) in sorted(ranges.items())})
     if not out:
         out.append({})
     for case in out:  # every case must be a valid parameter set: fail before running any
-        ParamSet(case)
+        case_setup(case)
     return out
 
 
-def case_key(case: dict[str, float]) -> str:
+def case_setup(case: Case) -> tuple[ParamSet, str]:
+    """The parameters and the controller of a case (ValueError/ParamError when invalid)."""
+    controller = case.get("controller", "antsmc")
+    if controller not in CONTROLLERS:
+        raise ValueError(f"controller {controller!r} is not one of {', '.join(CONTROLLERS)}")
+    return ParamSet({k: v for k, v in case.items() if k != "controller"}), controller
+
+
+def case_key(case: Case) -> str:
     return json.dumps(case, sort_keys=True)
 
 
@@ -86,7 +106,7 @@ def finished_cases(path: Path) -> set[str]:
         return {row["case"] for row in csv.DictReader(fh)}
 
 
-def append_case(path: Path, case: dict[str, float], result: BatchResult) -> None:
+def append_case(path: Path, case: Case, result: BatchResult) -> None:
     rows = per_run_rows(result)
     new = not path.exists()
     with open(path, "a", newline="") as fh:
@@ -119,15 +139,15 @@ def read_all(path: Path) -> BatchResult:
         final_eta=np.full((len(rows), 6), np.nan))
 
 
-def run_case(case: dict[str, float], seeds: list[int], duration: float,
-             scenario: str) -> BatchResult:
+def run_case(case: Case, seeds: list[int], duration: float, scenario: str) -> BatchResult:
     """One case on a Dask worker: the same batch computation as locally."""
     from sitl.batch import simulate_batch
 
-    return simulate_batch(ParamSet(case), seeds, duration, scenario)
+    params, controller = case_setup(case)
+    return simulate_batch(params, seeds, duration, scenario, controller=controller)
 
 
-def run_on_dask(where: str, pending: list[dict[str, float]], seeds: list[int],
+def run_on_dask(where: str, pending: list[Case], seeds: list[int],
                 duration: float, scenario: str, runs_csv: Path) -> None:
     try:
         from distributed import Client, LocalCluster, as_completed
@@ -163,10 +183,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         spec = load_campaign(args.file)
         todo = cases(spec)
-        for case in todo:
-            why = batch_refusal(ParamSet(case))
-            if why is not None:
-                raise ValueError(f"case {case}: {why}")
     except (ValueError, ParamError, TypeError) as exc:
         fail(PROG, str(exc))
     duration = float(spec.get("duration", 100.0))
@@ -191,7 +207,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         run_on_dask(args.dask, pending, seeds, duration, scenario, runs_csv)
     else:
         for case in tqdm(pending, desc="cases", unit="case", file=sys.stderr):
-            result = simulate_batch_parallel(ParamSet(case), seeds, duration, scenario)
+            params, controller = case_setup(case)
+            result = simulate_batch_parallel(params, seeds, duration, scenario,
+                                             controller=controller)
             append_case(runs_csv, case, result)
     if runs_csv.exists():
         everything = read_all(runs_csv)
