@@ -51,12 +51,12 @@ class EscBank:
             if s and not self._timed_out[i]:
                 self.timeouts += 1
                 self._timed_out[i] = True
-        return [0.0 if s else T for s, T in zip(stale, self._thrust)]
+        return [0.0 if s else T for s, T in zip(stale, self._thrust, strict=True)]
 
     def status(self, t: float) -> list[EscStatus]:
         """esc.Status of each ESC at t (a query: counts nothing)."""
         out = []
-        for i, (stale, T) in enumerate(zip(self._stale(t), self._thrust)):
+        for i, (stale, T) in enumerate(zip(self._stale(t), self._thrust, strict=True)):
             frac = 0.0 if stale else min(abs(T) / self.full_scale, 1.0)
             rpm = int(round(math.copysign(self.rpm_max * math.sqrt(frac), T)))
             out.append(EscStatus(

@@ -19,8 +19,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from autopilot.links.dronecan import messages as M
-from autopilot.links.dronecan.bits import BitWriter
 from autopilot.links.dronecan import transport as T
+from autopilot.links.dronecan.bits import BitWriter
 
 f64 = st.floats(width=64)
 f32 = st.floats(width=32)  # NaN and infinities included

@@ -18,9 +18,9 @@ from sitl.plant_runner import PlantRunner
 class Rig:
     """Vehicle + plant, currents off; wall clock = simulation time (speed-up 1)."""
 
-    def __init__(self, **params: float) -> None:
+    def __init__(self, controller: str = "antsmc", **params: float) -> None:
         self.p = ParamSet({"CUR_MODEL": 0, **params})
-        self.v = Vehicle(self.p)
+        self.v = Vehicle(self.p, controller)
         self.plant = PlantRunner(self.p)
         self.events: list[str] = []
         self.escs(0.0)
@@ -156,6 +156,21 @@ def test_controller_sanity_never_lets_a_wild_command_out() -> None:
     r.v.loop.ctrl.K1 = np.full(6, math.nan)
     r.run(0.05)
     assert "non-finite command" in r.fired("controller") and not r.v.armed
+
+
+def test_pid_is_not_taken_for_a_wild_adaptive_gain() -> None:
+    # PID has no adaptive gain and logs K1 as NaN: the K1 check (a NaN fails it) must not
+    # disarm it. It used to, at the first step. A 0.3 m north step in GUIDED goes through the
+    # reference model, whose x reaches 0.298 m after 15 s (measured; the ANTSMC follows the
+    # same curve to the millimetre): PID still armed, no failsafe, within 2 mm of the reference.
+    r = Rig("pid")
+    r.armed_in(Mode.GUIDED)
+    r.v.guided_position(np.array([0.3, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    r.run(15.0)
+    assert r.v.armed and not r.v.failsafes, r.events
+    assert r.v.last_ref is not None
+    assert r.v.last_ref.eta[0] == pytest.approx(0.298, abs=0.001)
+    assert r.plant.eta[0] == pytest.approx(r.v.last_ref.eta[0], abs=0.002)
 
 
 def test_arming_checks_parameters_and_failsafes() -> None:

@@ -7,6 +7,7 @@ The reference trajectory starts at ``start(t0, eta0)`` (arming): its time is t -
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -111,6 +112,11 @@ class ControlLoop:
         else:
             self.ctrl.set_model(self.model, config.pid_gains(params))
 
+    @property
+    def adaptive(self) -> bool:
+        """Whether the controller has an adaptive gain K1 (the ANTSMC; PID logs K1 as NaN)."""
+        return isinstance(self.ctrl, Antsmc)
+
     def step(self, t: float, eta: Vec, nu: Vec) -> ControlOutput:
         """One step on the trajectory given at construction (time since ``start``)."""
         if self._ref is None:
@@ -136,20 +142,23 @@ class ControlLoop:
         tau = self.ctrl.update(eta, nu, ref, dt, self._saturated)
         if d_hat is not None:  # the estimated current force, fed forward
             tau = tau - d_hat
-        finite = bool(np.isfinite(tau).all())
+        tau_l = tau.tolist()  # Python floats: cheaper than numpy for six numbers, every step
+        finite = all(map(math.isfinite, tau_l))
         if not finite:
-            tau = np.zeros(6)
+            tau, tau_l = np.zeros(6), [0.0] * 6
         if tau_override:
             tau = tau.copy()
             for axis, value in tau_override.items():
                 tau[axis] = value
+            tau_l = tau.tolist()
         if self._mixer is not None:
-            T, sat = self._mixer.mix(tau.tolist())
+            T, sat = self._mixer.mix(tau_l)
             thrust, saturated = np.array(T), np.array(sat)
+            self._saturated = any(sat)
         else:
             mixed = self._allocate(self.geom, tau)
             thrust, saturated = mixed.thrust, mixed.saturated
-        self._saturated = bool(saturated.any())
+            self._saturated = bool(saturated.any())
         if self._saturated and isinstance(self.ctrl, Antsmc) and self.ctrl.gains.saturation_aware:
             # per axis: what of tau the thrusters could not deliver
             unmet = np.abs(self.geom.B @ thrust - tau) > 1e-9 * (1.0 + np.abs(tau))

@@ -290,7 +290,8 @@ class Vehicle:
         if out is not None and not out.finite:
             self.last_thrust = np.zeros(N_THRUSTERS)
             self._failsafe("controller", DISARM, f"non-finite command at t = {sample.t:.3f} s")
-        elif out is not None and not float(np.max(out.K1, initial=0.0)) <= self.fs.k1_max:
+        elif out is not None and self.loop.adaptive and \
+                not all(k <= self.fs.k1_max for k in out.K1.tolist()):  # NaN fails too
             self.last_thrust = np.zeros(N_THRUSTERS)
             self._failsafe("controller", DISARM, f"adaptive gain K1 {np.max(out.K1):.4g} beyond "
                            f"FS_K1_MAX {self.fs.k1_max:g}")
