@@ -134,11 +134,28 @@ def main(argv: Sequence[str] | None = None) -> int:
         med = statistics.median(walls)
         print(f"Monte Carlo batch {n:>4} runs x 100 s: {fmt(walls)} = "
               f"{n * 100 / med:,.0f}x real time in total; peak memory {rss:.0f} MiB")
+    # Classic and FD runs alternate, so a burst of load on the shared machine hits both alike.
+    # Each pair is normalised by a 100 s in-process run (Python scalar fast path: plant and
+    # ANTSMC, no I/O) timed just before it: the shared host's speed drifts by 2x or more, and
+    # "one lockstep step costs N in-process steps" does not drift with it.
+    from autopilot.vehicle.param_registry import ParamSet
+    from sitl.simulation import simulate
+
+    runs: dict[bool, list[float]] = {False: [], True: []}
+    cost: dict[bool, list[float]] = {False: [], True: []}
+    for _ in range(r):
+        base = timed(lambda: simulate(ParamSet(), 100.0), 1)[0]
+        for fd in (False, True):
+            speed = lockstep(1, fd=fd)[0]
+            runs[fd].append(speed)
+            cost[fd].append((100.0 / speed) / base)
     for fd, label in ((False, "classic CAN"), (True, "CAN FD framing (--can-fd)")):
-        speeds = lockstep(r, fd=fd)
+        speeds = runs[fd]
         print(f"two-process lockstep SITL, 100 s, default virtual bus, {label}: median "
               f"{statistics.median(speeds):.1f}x real time [{min(speeds):.1f}, "
-              f"{max(speeds):.1f}]")
+              f"{max(speeds):.1f}]; a lockstep step costs "
+              f"{statistics.median(cost[fd]):.1f} in-process steps [{min(cost[fd]):.1f}, "
+              f"{max(cost[fd]):.1f}]")
     print(f"control latency, real time, nav frame received -> RawCommand sent: {latency()}")
     return 0
 
