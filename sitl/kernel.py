@@ -44,9 +44,9 @@ N_METRICS = 1 + 1 + 3 + 1 + 1 + 1 + 1 + 6 + 1 + 6
 
 
 def supported(params: ParamSet, controller: str, scenario: str) -> bool:
-    return (AVAILABLE and controller == "antsmc" and scenario in SCENARIOS
-            and params["SIM_INTEG"] == 0 and params["THR_ALLOC"] == 0
-            and params["ASMC_ADAPT"] == 0 and params["ASMC_DOB_W"] == 0)
+    from sitl.batch import vectorised  # the same scope as the vectorised batch
+
+    return AVAILABLE and scenario in SCENARIOS and vectorised(params, controller)
 
 
 @njit(cache=True, inline="always")

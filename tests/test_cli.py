@@ -286,6 +286,10 @@ def test_campaign_compares_controllers(tmp_path: Path) -> None:
     f.write_text('[random]\nn = 2\ncontroller = ["antsmc", "pid"]\n')
     bad = run_cli("uuv-campaign", str(f), "--out", str(tmp_path / "o3"))
     assert bad.returncode == 2 and "chosen in [grid]" in bad.stderr
+    # parameters uuv-sim refuses are refused here too (the heading rule needs the observer)
+    f.write_text('[grid]\nGUID_CUR_HDG = [1]\n')
+    bad = run_cli("uuv-campaign", str(f), "--out", str(tmp_path / "o4"))
+    assert bad.returncode == 2 and "GUID_CUR_HDG 1 needs the disturbance observer" in bad.stderr
 
 
 def test_campaign_on_a_local_dask_cluster_gives_the_local_results(tmp_path: Path) -> None:

@@ -89,10 +89,16 @@ def cases(spec: dict[str, Any]) -> list[Case]:
 
 def case_setup(case: Case) -> tuple[ParamSet, str]:
     """The parameters and the controller of a case (ValueError/ParamError when invalid)."""
+    from autopilot.vehicle.failsafe import parameter_problems
+
     controller = case.get("controller", "antsmc")
     if controller not in CONTROLLERS:
         raise ValueError(f"controller {controller!r} is not one of {', '.join(CONTROLLERS)}")
-    return ParamSet({k: v for k, v in case.items() if k != "controller"}), controller
+    params = ParamSet({k: v for k, v in case.items() if k != "controller"})
+    problems = parameter_problems(params)  # what uuv-sim refuses, for the same reasons
+    if problems:
+        raise ValueError("; ".join(problems))
+    return params, controller
 
 
 def case_key(case: Case) -> str:

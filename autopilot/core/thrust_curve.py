@@ -31,12 +31,14 @@ def command_from_thrust(thrust: Vec | Sequence[float], full_scale: float) -> tup
     return tuple(out)
 
 
-def thrust_from_command(cmd: tuple[int, ...] | Vec, full_scale: float) -> Vec:
-    c = np.clip(np.asarray(cmd, dtype=float), -CMD_FULL_SCALE, CMD_FULL_SCALE)
-    return c * (full_scale / CMD_FULL_SCALE)
-
-
 def thrusts_from_command(cmd: Sequence[int], full_scale: float) -> list[float]:
-    """thrust_from_command with Python floats (the simulated ESCs, every step)."""
+    """T = T_fs c / 8191, c clipped to full scale; Python floats (the simulated ESCs use it
+    every step)."""
     scale = full_scale / CMD_FULL_SCALE
     return [float(max(-CMD_FULL_SCALE, min(CMD_FULL_SCALE, c))) * scale for c in cmd]
+
+
+def thrust_from_command(cmd: Sequence[int] | Vec, full_scale: float) -> Vec:
+    """thrusts_from_command as an array."""
+    values = cmd.tolist() if isinstance(cmd, np.ndarray) else cmd
+    return np.array(thrusts_from_command(values, full_scale))
