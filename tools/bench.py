@@ -22,6 +22,11 @@ from autopilot.cli_common import ArgumentParser
 
 BIN = Path(sys.executable).parent
 
+# the autopilot of the two-process rows: flies the paper's helix from its first sample,
+# no ground station, no parameter file
+AP_ARGS = ["--arm-on-start", "--trajectory", "paper-helix", "--no-mavlink", "--param-file",
+           "none"]
+
 
 def timed(fn: Callable[[], object], repeat: int) -> list[float]:
     out = []
@@ -82,8 +87,7 @@ def lockstep(repeat: int, duration: float = 100.0, fd: bool = False) -> list[flo
     speeds = []
     extra = ["--can-fd"] if fd else []
     for _ in range(repeat):
-        ap = subprocess.Popen([str(BIN / "uuv-autopilot"), "--arm-on-start", "--trajectory",
-                               "paper-helix", "--no-mavlink", "--param-file", "none", *extra],
+        ap = subprocess.Popen([str(BIN / "uuv-autopilot"), *AP_ARGS, *extra],
                               stdout=subprocess.DEVNULL)
         try:
             out = subprocess.run([str(BIN / "uuv-sitl"), "--speedup", "0", "--duration",
@@ -98,9 +102,8 @@ def lockstep(repeat: int, duration: float = 100.0, fd: bool = False) -> list[flo
 
 
 def latency(seconds: float = 20.0) -> str:
-    ap = subprocess.Popen([str(BIN / "uuv-autopilot"), "--arm-on-start", "--trajectory",
-                           "paper-helix", "--no-mavlink", "--param-file", "none"],
-                          stdout=subprocess.PIPE, text=True)
+    ap = subprocess.Popen([str(BIN / "uuv-autopilot"), *AP_ARGS], stdout=subprocess.PIPE,
+                          text=True)
     subprocess.run([str(BIN / "uuv-sitl"), "--speedup", "1", "--duration", str(seconds)],
                    capture_output=True, timeout=seconds * 3 + 30)
     ap.terminate()

@@ -29,9 +29,8 @@ from typing import Any
 import numpy as np
 
 from autopilot.cli_common import ArgumentParser
+from tools.bench import AP_ARGS
 
-AP_ARGS = ["--arm-on-start", "--trajectory", "paper-helix", "--no-mavlink", "--param-file",
-           "none"]
 SIDE = "--child-side"  # internal: how the tool starts its two instrumented children
 STAGES = (  # (label, start column, end column) of the joined per-step table below
     ("plant step (SITL)", "s0", "s1"),
