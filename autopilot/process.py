@@ -160,6 +160,9 @@ class AutopilotProcess:
                     else 4 if any(w in event for w in ("lost", "stale", "non-finite",
                                                        "rejected", "errors")) else 6
                 self.mavlink.statustext(event, severity)
+        if self.mavlink is not None:
+            for line in self.mavlink.ep.error_reports(wall):
+                self.say(line)
         st = self.node.stats
         if st.error_total > self._bad_reported:
             self.say(f"CAN: {st.error_total - self._bad_reported} bad frames ignored "
@@ -297,6 +300,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                if lat else "")
     print(f"{PROG}: stopped after {vehicle.samples} navigation samples, "
           f"{proc.commands_sent} commands{latency}", flush=True)
+    if server is not None:
+        for line in server.ep.summaries():
+            print(f"{PROG}: MAVLink {line}", flush=True)
     if proc.reboot:
         argv_again = [a for a in sys.argv[1:] if a != "--arm-on-start"]
         os.execv(sys.executable, [sys.executable, "-m", "autopilot.process", *argv_again])

@@ -15,12 +15,25 @@ from autopilot.links.csv_log import read_csv
 from tests.fuzz_mavlink import Fuzzer
 from tests.mavclient import mavutil
 from tests.test_guidance import local_wp
+from tests.test_link_garbage import drain
 from tests.test_mavlink_guided import dive_to, guided_armed
 from tests.test_mission_protocol import client, same, upload_at_speed
 
 ml = mavutil.mavlink
 CASES = int(os.environ.get("UUV_FUZZ_CASES", "4000"))
 SEED = int(os.environ.get("UUV_FUZZ_SEED", "1"))
+
+
+def keep_texts(gcs) -> None:
+    """Read what waits on the ground station's socket at once, keeping only its STATUSTEXTs
+    (the refusals the burst earned), so that what comes next is not queued behind it."""
+    try:
+        while data := gcs.c.port.recv(65535, socket.MSG_DONTWAIT):
+            for msg in gcs.c.mav.parse_buffer(data) or []:
+                if msg.get_type() == "STATUSTEXT":
+                    gcs._text(msg)
+    except BlockingIOError:
+        pass
 
 
 def test_mavlink_fuzz_against_the_flying_vehicle(stack, figure) -> None:
@@ -33,24 +46,33 @@ def test_mavlink_fuzz_against_the_flying_vehicle(stack, figure) -> None:
     mission_before = s.mission_file.read_text()
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.setblocking(False)
+    own = gcs.c.port  # the ground station's own socket: half the burst comes from it
     kinds: collections.Counter[str] = collections.Counter()
     t_start = time.monotonic()
     for i, (kind, data) in enumerate(Fuzzer(SEED).cases(CASES)):
-        sock.sendto(data, ("127.0.0.1", s.port))
+        if i % 2:
+            own.sendto(data, gcs.c.destination_addr)
+        else:
+            sock.sendto(data, ("127.0.0.1", s.port))
         kinds[kind] += 1
         if i % 50 == 49:  # about 2,000 datagrams a second; drain the replies
             time.sleep(0.025)
-            try:
-                while sock.recv(65535):
-                    pass
-            except BlockingIOError:
-                pass
+            drain(sock)
+            keep_texts(gcs)
             if i % 500 == 499:
                 gcs.beat()
     fuzz_s = time.monotonic() - t_start
+    t_end = time.monotonic()
     sock.close()
-    # still alive, still heartbeating, still armed and in a closed-loop mode
+    keep_texts(gcs)
+    # still alive, and it answers the ground station at once (issue 14: a burst from the
+    # GCS's own socket made it deaf for minutes)
     assert s.ap.p.poll() is None, s.ap.output  # type: ignore[union-attr]
+    gcs.mav.param_request_read_send(1, 1, b"MIS_SPEED", -1)
+    gcs.recv("PARAM_VALUE", 5, cond=lambda m: m.param_id == "MIS_SPEED")
+    answer_after = time.monotonic() - t_end
+    assert answer_after <= 0.2, answer_after
+    # still heartbeating, still armed and in a closed-loop mode
     t0 = time.monotonic()
     hb = gcs.heartbeat(timeout=5)
     beat_after = time.monotonic() - t0
@@ -83,7 +105,8 @@ def test_mavlink_fuzz_against_the_flying_vehicle(stack, figure) -> None:
     err = err[t >= t[0] + 5.0]  # after the reaching phase (see test_mission_flight)
     figure(f"MAVLink fuzz: {CASES} hostile datagrams in {fuzz_s:.1f} s "
           f"({', '.join(f'{k} {n}' for k, n in sorted(kinds.items()))}); crashes 0; "
-          f"parameters and mission lost 0; heartbeat {beat_after:.2f} s after the burst; "
+          f"parameters and mission lost 0; PARAM_REQUEST_READ answered {answer_after:.2f} s "
+          f"after the burst; heartbeat {beat_after:.2f} s after that; "
           f"tracking error max {err.max() * 1000:.1f} mm while armed; "
           f"{len(refusals)} refusals reported, e.g. {refusals[0]!r}")
     assert err.max() < 0.02
