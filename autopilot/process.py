@@ -82,6 +82,7 @@ class AutopilotProcess:
         m = r.message
         if isinstance(m, GlobalNavigationSolution):
             if r.source != self.nav_id:
+                self.node.intruders.seen("navigation source", r.source, self.nav_id)
                 return
             try:
                 sample = nav_sample(m, self.vehicle.origin)
@@ -103,6 +104,8 @@ class AutopilotProcess:
         elif isinstance(m, EscStatus) and r.source == self.esc_id:
             self.vehicle.on_esc_status(m.esc_index, r.timestamp, m.error_count)
             self.escs[m.esc_index] = m
+        elif isinstance(m, RawCommand):  # a second autopilot commanding the ESCs
+            self.node.intruders.seen("autopilot", r.source, self.node_id)
 
     def _log_row(self, t: float, eta: np.ndarray, nu: np.ndarray, cmd: tuple[int, ...]) -> None:
         assert self.log is not None
@@ -163,6 +166,10 @@ class AutopilotProcess:
         if self.mavlink is not None:
             for line in self.mavlink.ep.error_reports(wall):
                 self.say(line)
+        for line in self.node.intruders.take_news():
+            self.say(line)
+            if self.mavlink is not None:
+                self.mavlink.statustext(line, 4)  # MAV_SEVERITY_WARNING
         st = self.node.stats
         if st.error_total > self._bad_reported:
             self.say(f"CAN: {st.error_total - self._bad_reported} bad frames ignored "
@@ -300,6 +307,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                if lat else "")
     print(f"{PROG}: stopped after {vehicle.samples} navigation samples, "
           f"{proc.commands_sent} commands{latency}", flush=True)
+    print(f"{PROG}: CAN isolation: foreign-channel frames {node.foreign}, nodes in our roles "
+          f"{node.intruders.summary()}", flush=True)
     if server is not None:
         for line in server.ep.summaries():
             print(f"{PROG}: MAVLink {line}", flush=True)

@@ -112,6 +112,10 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"{report.lockstep_misses}, overruns {report.overruns}, ESC timeouts "
           f"{report.esc_timeouts}, frames rx {st.frames} bad {st.error_total}"
           + (f" {dict(sorted(st.errors.items()))}" if st.errors else ""), flush=True)
+    for line in node.intruders.take_news():
+        print(f"{PROG}: {line}", flush=True)
+    print(f"{PROG}: CAN isolation: foreign-channel frames {node.foreign}, nodes in our roles "
+          f"{node.intruders.summary()}", flush=True)
     if faulty is not None:
         print(f"{PROG}: injected faults: {faulty.counts}", flush=True)
     return code

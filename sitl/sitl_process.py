@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 from autopilot.links.can_node import CanNode, Received
 from autopilot.links.csv_log import NAN6, CsvLogWriter
-from autopilot.links.dronecan.messages import NodeStatus, RawCommand
+from autopilot.links.dronecan.messages import GlobalNavigationSolution, NodeStatus, RawCommand
 from autopilot.vehicle.param_registry import ParamSet
 from sitl.esc_sim import EscBank
 from sitl.nav_source import NavSource
@@ -78,10 +78,16 @@ class SitlProcess:
         for r in items:
             m = r.message
             if isinstance(m, RawCommand):
+                if r.source != self.ap_id:
+                    # a second autopilot (another stack on this channel?): its commands would
+                    # silently fly this plant too; said once, counted, not applied
+                    self.node.intruders.seen("autopilot", r.source, self.ap_id)
+                    continue
                 self.escs.command(m.cmd, t)
-                if r.source == self.ap_id:
-                    self._answered_tid = r.transfer_id
-                    self.report.autopilot_seen = True
+                self._answered_tid = r.transfer_id
+                self.report.autopilot_seen = True
+            elif isinstance(m, GlobalNavigationSolution):
+                self.node.intruders.seen("navigation source", r.source, self.nav_id)
             elif isinstance(m, NodeStatus) and r.source == self.ap_id:
                 self.report.autopilot_seen = True
 
@@ -122,6 +128,8 @@ class SitlProcess:
             if wall >= next_node_status:
                 self._node_status(wall)
                 next_node_status += 1.0
+                for line in self.node.intruders.take_news():
+                    self.say(line)
             tid = self.node.publish(self.nav.solution(t, plant.eta, plant.nu), self.nav_id)
             if k % self.status_every == 0:
                 # while the autopilot computes its answer: off the lockstep round trip

@@ -6,6 +6,15 @@ the same wire format (one msgpack map per frame, as ``can.interfaces.udp_multica
 skipping the per-frame ``can.Message`` objects. Measured here: 14.6 -> 6.8 us per received
 frame and 8.2 -> 6.8 us per sent frame; a lockstep step moves about 19 frames through each
 process. Other python-can clients on the bus see no difference (tests check both directions).
+
+Isolation of channels: python-can binds its socket to the wildcard address and the bus's
+port, and on Linux such a socket receives every multicast group that any socket on the host
+joined on that port (``IPV6_MULTICAST_ALL`` is on by default), so two stacks on
+``ff01::7575:7701`` and ``ff01::7575:7702`` would hear each other. ``UdpMulticastIO`` turns
+that option off on the bus's own socket (Linux >= 4.20), keeping python-can's socket, port
+and wire format, so a stock python-can ``udp_multicast`` bus on the same channel still talks
+to us. Where the kernel refuses the option, it checks each datagram's destination group
+(``IPV6_PKTINFO``) instead, and drops and counts foreign ones (``foreign``).
 """
 
 from __future__ import annotations
@@ -55,13 +64,32 @@ class PythonCanIO:
         self.bus.shutdown()
 
 
+# Linux socket options (not all are in Python's socket module)
+IP_MULTICAST_ALL = getattr(socket, "IP_MULTICAST_ALL", 49)
+IPV6_MULTICAST_ALL = getattr(socket, "IPV6_MULTICAST_ALL", 29)
+
+
+def receive_only_joined_groups(sock: socket.socket) -> bool:
+    """Turn off reception of groups this socket did not join; False where the kernel cannot."""
+    try:
+        if sock.family == socket.AF_INET6:
+            sock.setsockopt(socket.IPPROTO_IPV6, IPV6_MULTICAST_ALL, 0)
+        else:
+            sock.setsockopt(socket.IPPROTO_IP, IP_MULTICAST_ALL, 0)
+    except OSError:
+        return False
+    return True
+
+
 class UdpMulticastIO:
     """Frames straight through a python-can ``udp_multicast`` bus's socket (same wire format)."""
 
     RCVBUF = 1 << 20  # bytes: absorb bursts (the kernel may cap it at net.core.rmem_max)
     ECHO_MEMORY = 4096  # datagrams remembered for echo suppression
 
-    def __init__(self, bus: can.BusABC) -> None:
+    def __init__(self, bus: can.BusABC, check_destination: bool | None = None) -> None:
+        """``check_destination``: check each datagram's group in user space (default: only
+        where the kernel cannot filter; True forces it, for tests)."""
         mc = bus._multicast  # type: ignore[attr-defined]
         self.bus = bus
         self.sock: socket.socket = mc._socket
@@ -71,6 +99,22 @@ class UdpMulticastIO:
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, self.RCVBUF)
         except OSError:
             pass
+        isolated = receive_only_joined_groups(self.sock)
+        self.check_destination = not isolated if check_destination is None \
+            else check_destination
+        self.foreign = 0  # datagrams of another group, dropped (destination check)
+        self._group = socket.inet_pton(self.sock.family, self.dest[0])
+        if self.check_destination:
+            if self.sock.family == socket.AF_INET6:
+                self.sock.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_RECVPKTINFO, 1)
+                self._anc = socket.CMSG_SPACE(20) + socket.CMSG_SPACE(16)  # + timestamp
+                self._dest_of = self._dest_v6
+            else:
+                self.sock.setsockopt(socket.IPPROTO_IP, getattr(socket, "IP_PKTINFO", 8), 1)
+                self._anc = socket.CMSG_SPACE(12) + socket.CMSG_SPACE(16)
+                self._dest_of = self._dest_v4
+        # what another group's traffic queued between python-can's bind and the option above
+        self.stale = self._drain()
         self.rejected = 0
         self._template: dict[str, Any] = {
             "timestamp": 0.0, "arbitration_id": 0, "is_extended_id": True,
@@ -109,10 +153,43 @@ class UdpMulticastIO:
         if len(self._sent_order) > self.ECHO_MEMORY:
             self._sent.discard(self._sent_order.popleft())
 
+    def _drain(self) -> int:
+        n = 0
+        try:
+            while True:
+                self.sock.recv(4096)
+                n += 1
+        except OSError:
+            return n
+
+    @staticmethod
+    def _dest_v6(anc: list[tuple[int, int, bytes]]) -> bytes | None:
+        for level, kind, data in anc:
+            if level == socket.IPPROTO_IPV6 and kind == socket.IPV6_PKTINFO:
+                return data[:16]  # struct in6_pktinfo: the destination address first
+        return None
+
+    @staticmethod
+    def _dest_v4(anc: list[tuple[int, int, bytes]]) -> bytes | None:
+        for level, kind, data in anc:
+            if level == socket.IPPROTO_IP and kind == getattr(socket, "IP_PKTINFO", 8):
+                return data[8:12]  # struct in_pktinfo: ifindex, local address, destination
+        return None
+
+    def _recv_raw(self) -> bytes:
+        if not self.check_destination:
+            return self.sock.recv(4096)
+        while True:
+            raw, anc, _, _ = self.sock.recvmsg(4096, self._anc)
+            dest = self._dest_of(anc)
+            if dest is None or dest == self._group:
+                return raw
+            self.foreign += 1
+
     def recv(self, timeout: float | None) -> Frame | None:
         while True:
             try:
-                raw = self.sock.recv(4096)
+                raw = self._recv_raw()
             except BlockingIOError:
                 if timeout is not None and timeout <= 0:
                     return None

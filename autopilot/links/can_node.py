@@ -3,6 +3,11 @@
 One object may speak for several node IDs (the SITL hosts the navigation source and the ESCs);
 frames from its own node IDs that the bus loops back are dropped before reassembly. Every
 received frame that cannot be used is counted (``stats``) and ignored, never raised.
+
+``intruders`` keeps the nodes that should not be there: another node using one of our node
+IDs (seen where the frame I/O drops our own echoes, so a frame with our ID is someone else's),
+and, as the processes report them, a second node in a role that is already taken (a second
+navigation source, a second autopilot). Each is said once and counted.
 """
 
 from __future__ import annotations
@@ -14,7 +19,7 @@ from typing import Any
 
 import can
 
-from autopilot.links.can_frames import Frame, frame_io
+from autopilot.links.can_frames import Frame, UdpMulticastIO, frame_io
 from autopilot.links.dronecan import messages as M
 from autopilot.links.dronecan.transport import Reassembler, RxStats, to_frames
 
@@ -28,6 +33,38 @@ class Received:
     source: int
     transfer_id: int
     timestamp: float  # monotonic receive time, s
+
+
+class Intruders:
+    """Nodes claiming a role that another node has: counted, and said once each."""
+
+    def __init__(self) -> None:
+        self.counts: dict[tuple[str, int], int] = {}
+        self._news: list[str] = []
+
+    def seen(self, role: str, node: int, expected: int | None = None) -> None:
+        """A frame of ``node`` in ``role``; ``expected``: the node that has the role (None:
+        the role is ours, as for a node using our node ID)."""
+        key = (role, node)
+        n = self.counts.get(key, 0)
+        self.counts[key] = n + 1
+        if n == 0:
+            who = f"a second {role}, node {node} (expected node {expected})" \
+                if expected is not None else f"another {role} {node}"
+            self._news.append(f"CAN: {who} on this bus: its frames are counted and ignored; "
+                              "is another stack on this channel?")
+
+    def take_news(self) -> list[str]:
+        news, self._news = self._news, []
+        return news
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+    def summary(self) -> str:
+        return ", ".join(f"{role} node {node}: {n}" for (role, node), n
+                         in sorted(self.counts.items())) or "none"
 
 
 class CanNode:
@@ -45,6 +82,14 @@ class CanNode:
         self._tid: dict[tuple[int, int], int] = {}
         self.frames_sent = 0
         self.send_errors = 0
+        self.intruders = Intruders()
+        # our own echoes are dropped by the frame I/O: a frame with our node ID is another node's
+        self._echoes_dropped = isinstance(self.io, UdpMulticastIO)
+
+    @property
+    def foreign(self) -> int:
+        """Datagrams of another channel dropped by the frame I/O (0 where the kernel filters)."""
+        return int(getattr(self.io, "foreign", 0))
 
     @property
     def stats(self) -> RxStats:
@@ -97,7 +142,9 @@ class CanNode:
     def _handle(self, f: Frame, out: list[Received]) -> None:
         can_id = f.can_id
         if f.extended and (can_id & 0x7F) in self.node_ids and not can_id & 0x80:
-            return  # our own frame, looped back by the bus
+            if self._echoes_dropped:
+                self.intruders.seen("node using our node ID", can_id & 0x7F)
+            return  # our own frame, looped back by the bus (or a node ID conflict)
         if self.listeners:
             self._log(f, rx=True)
         tr = self.reassembler.feed(can_id, f.data, f.extended, f.fd, f.timestamp)
