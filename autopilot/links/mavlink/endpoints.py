@@ -24,8 +24,9 @@ from typing import Any
 os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink import mavutil  # noqa: E402
-from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
 
+from autopilot.links.mavlink.dialect import NAME as DIALECT  # noqa: E402
+from autopilot.links.mavlink.dialect import mavlink  # noqa: E402
 from autopilot.links.mavlink.framing import Framer, LinkCounters  # noqa: E402
 
 DEFAULT_URLS = ("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540")
@@ -136,7 +137,7 @@ class Endpoints:
             try:
                 c = mavutil.mavlink_connection(url, source_system=sysid,
                                                source_component=compid, autoreconnect=True,
-                                               dialect="ardupilotmega")
+                                               dialect=DIALECT)
             except Exception as exc:  # pymavlink raises bare exceptions for bad URLs
                 self.close()
                 raise EndpointError(f"cannot open MAVLink endpoint {url!r}: {exc}") from None

@@ -29,7 +29,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from autopilot.links.mavlink.dialect import mavlink
 
 STX_V2 = 0xFD
 STX_V1 = 0xFE

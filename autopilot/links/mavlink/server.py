@@ -26,6 +26,8 @@ from autopilot.links.mavlink.endpoints import mavlink as m
 from autopilot.links.mavlink.mission_protocol import MissionProtocol
 from autopilot.links.mavlink.params import ParamService, decode_id
 from autopilot.links.mavlink.signing import Signing
+from autopilot.links.mavlink.standard_modes import BY_STANDARD, available_modes, current_mode
+from autopilot.links.mavlink.standard_modes import monitor as modes_monitor
 from autopilot.links.mission_file import MissionStore
 from autopilot.vehicle.modes import (
     CLOSED_LOOP,
@@ -59,6 +61,7 @@ DEFAULT_RATES_HZ = {
     "SCALED_PRESSURE": 2, "VFR_HUD": 4, "SERVO_OUTPUT_RAW": 4, "ACTUATOR_OUTPUT_STATUS": 4,
     "ESC_TELEMETRY_1_TO_4": 2, "POSITION_TARGET_LOCAL_NED": 4, "NAMED_VALUE_FLOAT": 2,
     "EXTENDED_SYS_STATE": 1, "HOME_POSITION": 0.2, "GPS_GLOBAL_ORIGIN": 0.1,
+    "CURRENT_MODE": 0.5,  # and at every mode change (standard modes)
 }
 # legacy REQUEST_DATA_STREAM groups (ArduPilot's assignment)
 DATA_STREAMS = {
@@ -94,6 +97,8 @@ class MavlinkServer:
         self._next_heartbeat = 0.0
         self._param_next = 0.0
         self.reboot_requested = False
+        self.intended_mode: Mode | None = None  # last mode a ground station asked for
+        self._mode_sent: Mode | None = None  # for CURRENT_MODE at every change
         self.gcs_heartbeat_wall: float | None = None
         self.boot_texts: list[str] = []  # said to each ground station when it first appears
         self._gcs_seen: set[tuple[int, int]] = set()
@@ -244,7 +249,13 @@ class MavlinkServer:
                 mode = decode_do_set_mode(p[1], p[2])
             except ModeRequestError as exc:
                 return denied, f"Mode: {exc}"
-            why = v.set_mode(mode)
+            why = self._set_mode(mode)
+            return (ok, None) if why is None else (denied, f"Mode: {why}")
+        if cmd == m.MAV_CMD_DO_SET_STANDARD_MODE:
+            std = int(p[0]) if p[0] == p[0] and float(p[0]).is_integer() else -1
+            if std not in BY_STANDARD:
+                return m.MAV_RESULT_FAILED, f"Mode: standard mode {p[0]:g} is not supported"
+            why = self._set_mode(BY_STANDARD[std])
             return (ok, None) if why is None else (denied, f"Mode: {why}")
         if cmd == m.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             why = v.return_to_launch()
@@ -256,7 +267,9 @@ class MavlinkServer:
         if cmd == m.MAV_CMD_DO_SET_MISSION_CURRENT:
             return self.missions.set_current(p[0], p[1])
         if cmd == m.MAV_CMD_REQUEST_MESSAGE:
-            return self._request_message(int(p[0]), sender)
+            if not (p[0] == p[0] and abs(p[0]) < 2**24):
+                return denied, f"Request: message id {p[0]} is not valid"
+            return self._request_message(int(p[0]), p[1], sender)
         if cmd == m.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             self.ep.reply(sender, self._autopilot_version())
             return ok, None
@@ -318,11 +331,21 @@ class MavlinkServer:
             return f"target depth {z:.4g} m (the vehicle cannot fly)"
         return None
 
-    def _request_message(self, msg_id: int, sender: Sender) -> tuple[int, str | None]:
+    def _request_message(self, msg_id: int, param2: float, sender: Sender
+                         ) -> tuple[int, str | None]:
+        if msg_id == m.MAVLINK_MSG_ID_AVAILABLE_MODES:
+            index = int(param2) if param2 == param2 and float(param2).is_integer() else -1
+            modes = available_modes(index)
+            if modes is None:
+                return m.MAV_RESULT_DENIED, f"Request: no mode with index {param2:g}"
+            for out in modes:
+                self.ep.reply(sender, out)
+            return m.MAV_RESULT_ACCEPTED, None
         builders: dict[int, Callable[[], Any]] = {
             m.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self._autopilot_version,
             m.MAVLINK_MSG_ID_HOME_POSITION: self._home_position,
             m.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: self._gps_global_origin,
+            m.MAVLINK_MSG_ID_AVAILABLE_MODES_MONITOR: modes_monitor,
         }
         name = m.mavlink_map[msg_id].msgname if msg_id in m.mavlink_map else None
         if msg_id in builders:
@@ -367,9 +390,16 @@ class MavlinkServer:
         except ModeRequestError as exc:
             self.statustext(f"Mode: {exc}", m.MAV_SEVERITY_WARNING, sender)
             return
-        why = self.vehicle.set_mode(mode)
+        why = self._set_mode(mode)
         if why is not None:
             self.statustext(f"Mode: {why}", m.MAV_SEVERITY_WARNING, sender)
+
+    def _set_mode(self, mode: Mode | str) -> str | None:
+        """A mode change a ground station asked for: CURRENT_MODE's intended mode."""
+        why = self.vehicle.set_mode(mode)
+        if why is None:
+            self.intended_mode = self.vehicle.mode
+        return why
 
     def _on_timesync(self, msg: Any, sender: Sender) -> None:
         if msg.tc1 == 0:
@@ -515,6 +545,9 @@ class MavlinkServer:
         if wall >= self._next_heartbeat:
             self.ep.broadcast(self._heartbeat())
             self._next_heartbeat = wall + 1.0
+        if self.vehicle.mode != self._mode_sent:  # CURRENT_MODE at every change, at once
+            self._mode_sent = self.vehicle.mode
+            self._due["CURRENT_MODE"] = 0.0
         for name, interval in self.intervals.items():
             if interval > 0 and wall >= self._due[name]:
                 self._due[name] = wall + interval
@@ -589,6 +622,8 @@ class MavlinkServer:
             volt, amps = self._battery()
             return [m.MAVLink_sys_status_message(present, present, health, 0, volt, amps, -1,
                                                  0, 0, 0, 0, 0, 0)]
+        if name == "CURRENT_MODE":
+            return [current_mode(v.mode, self.intended_mode)]
         if name == "SYSTEM_TIME":
             return [m.MAVLink_system_time_message(0, tb)]
         if name == "HOME_POSITION":
