@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from collections.abc import Callable, Iterator
@@ -21,6 +22,12 @@ from tests.processes import Proc
 
 DATA = Path(__file__).parent / "data"
 BIN = Path(sys.executable).parent
+
+# Every process and bus of this test run is on a virtual CAN channel of its own (python-can's
+# CAN_INTERFACE/CAN_CHANNEL, which uuv-autopilot and uuv-sitl read when no flag is given), so
+# two runs on one host, such as parallel CI jobs, never hear each other (issue 14).
+os.environ.setdefault("CAN_INTERFACE", "udp_multicast")
+os.environ.setdefault("CAN_CHANNEL", f"ff01::7575:{0x8000 + os.getpid() % 0x7FFF:x}")
 
 
 @pytest.fixture(autouse=True)

@@ -7,6 +7,7 @@ and injects, and frames are decoded with the ``dronecan`` package.
 from __future__ import annotations
 
 import math
+import os
 import re
 import signal
 import socket
@@ -21,6 +22,7 @@ import numpy as np
 import pytest
 
 from autopilot.core.thrust_curve import command_from_thrust
+from autopilot.links.can_frames import receive_only_joined_groups
 from autopilot.links.csv_log import read_csv
 from autopilot.links.dronecan import messages as M
 from autopilot.links.dronecan import transport as T
@@ -28,7 +30,7 @@ from autopilot.vehicle.param_registry import ParamSet
 from sitl.simulation import simulate
 from tests.processes import CAN_PORT, Proc, udp_sockets_on
 
-GROUP = "ff01::7575:7634"
+GROUP = os.environ["CAN_CHANNEL"]  # this run's channel (conftest.py)
 
 
 @pytest.fixture
@@ -122,6 +124,9 @@ class Listener:
 
     def __init__(self) -> None:
         self.bus = can.Bus(interface="udp_multicast", channel=GROUP)
+        # a stock bus hears every group joined on the port (other test runs on this host):
+        # only this run's channel, as the stack's own frame I/O does
+        assert receive_only_joined_groups(self.bus._multicast._socket)
         self.frames: list[can.Message] = []
         self._stop = threading.Event()
         self._t = threading.Thread(target=self._run, daemon=True)
