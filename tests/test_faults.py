@@ -127,6 +127,50 @@ def test_gcs_heartbeat_lost_surfaces(stack, figure) -> None:
     gcs.wait_text("Failsafe GCS cleared: ground-station heartbeat back", 5)
 
 
+def test_the_ground_station_is_mav_gcs_sysid_of_any_type(stack, figure) -> None:
+    """MAV_GCS_SYSID = 42: an operator driving through mavros (system 42, ONBOARD_CONTROLLER
+    heartbeats) keeps the GCS failsafe quiet; a stray MAV_TYPE_GCS sender (system 77) cannot,
+    and is said once. Before, only MAV_TYPE_GCS heartbeats counted, from anyone."""
+    s, gcs = stack(speedup=1.0)
+    for name, value in ((b"MAV_GCS_SYSID", 42.0), (b"FS_GCS_ENABLE", 2.0),
+                        (b"FS_GCS_TIMEOUT", 1.5)):
+        gcs.mav.param_set_send(1, 1, name, value, ml.MAV_PARAM_TYPE_REAL32)
+        gcs.recv("PARAM_VALUE", 5, cond=lambda m, n=name: m.param_id == n.decode())
+    mavros = Gcs(s.port, sysid=42)
+    stray = Gcs(s.port, sysid=77)
+    try:
+        def beat_as_mavros() -> None:
+            mavros.mav.heartbeat_send(ml.MAV_TYPE_ONBOARD_CONTROLLER, ml.MAV_AUTOPILOT_INVALID,
+                                      0, 0, 0)
+        mavros.beat = beat_as_mavros  # type: ignore[method-assign]
+        mavros.connect()
+        assert mavros.command(ml.MAV_CMD_DO_SET_MODE, 1, GUIDED, 0).result == 0
+        assert mavros.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+        # the pymavlink GCS (system 255) falls silent; mavros keeps beating for 4 s, well
+        # past FS_GCS_TIMEOUT: still armed
+        hb = None
+        end = time.monotonic() + 4.0
+        while time.monotonic() < end:
+            hb = mavros.heartbeat()
+        assert hb is not None and hb.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED
+        # mavros goes quiet, a stray ground station beats on: the failsafe disarms anyway
+        t0 = time.monotonic()
+        hb = stray.recv("HEARTBEAT", 6.0, cond=lambda m: m.get_srcComponent() == 1
+                        and not m.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED)
+        elapsed = time.monotonic() - t0
+        assert 1.5 <= elapsed < 3.0, elapsed
+        stray.wait_text("GCS system 77 heard, MAV_GCS_SYSID is 42")
+    finally:
+        mavros.close()
+        stray.close()
+    assert s.ap is not None
+    out = s.ap.output
+    assert out.count("GCS system 77 heard") == 1 and out.count("GCS system 255 heard") == 1
+    figure(f"MAV_GCS_SYSID 42: mavros heartbeats kept the vehicle armed 4 s past "
+           f"FS_GCS_TIMEOUT; with only a stray GCS (system 77) beating it disarmed after "
+           f"{elapsed:.2f} s")
+
+
 def test_control_continues_through_a_faulty_bus(stack, figure) -> None:
     """10 % frame loss, 5 % duplicates, 5 % reordered, 2 % junk (unknown types, transfers that
     never end) on everything the SITL sends. A classic-CAN navigation solution is 13 frames; it

@@ -26,10 +26,12 @@ GROUPS = {
     "FS": "failsafes: health timeouts, GCS loss, ESCs, limits, controller sanity",
     "SITL": "SITL process clock",
     "SYSID": "MAVLink identity",
+    "MAV": "MAVLink: which system is the operator's ground station",
     "GUID": "GUIDED mode setpoints and the current-aware heading",
     "REF": "reference model for setpoint steps (Fossen 2011, section 12.1.1)",
     "SURF": "SURFACE mode",
-    "MAN": "pilot input (MANUAL_CONTROL) in MANUAL, STABILIZE, ALT_HOLD",
+    "MAN": "pilot input (MANUAL_CONTROL) in MANUAL, STABILIZE, ALT_HOLD, POSHOLD",
+    "PILOT": "pilot speeds in ALT_HOLD and POSHOLD (ArduSub's PILOT_SPEED_UP/_DN)",
     "MIS": "missions (AUTO): leg speed and acceleration, acceptance, heading, item 0",
 }
 # Groups the SITL alone uses: not served by the autopilot's MAVLink parameter protocol.
@@ -215,6 +217,9 @@ _DEFS: list[ParamDef] = [
     _p("SITL_LS_TMO", 0.5, 0.001, 60.0, "s", "lockstep: wall-clock wait for a command per step"),
     # --- MAVLink identity
     _p("SYSID_THISMAV", 1, 1, 255, "-", "MAVLink system ID of this vehicle"),
+    _p("MAV_GCS_SYSID", 255, 0, 255, "-", "system ID of the operator's ground station: its "
+       "HEARTBEATs, of any type (a GCS, mavros), keep the GCS failsafe quiet; 0 = any "
+       "MAV_TYPE_GCS heartbeat"),
     # --- GUIDED
     _p("GUID_TIMEOUT", 1.0, 0.05, 60.0, "s", "velocity/trajectory setpoint stream lost after this: "
        "hold the pose"),
@@ -242,6 +247,14 @@ _DEFS: list[ParamDef] = [
     _p("MAN_GAIN", 0.5, 0.0, 1.0, "-", "fraction of thrust authority at full stick"),
     _p("MAN_YAW_RATE", 0.5, 0.0, 5.0, "rad/s", "yaw rate at full stick (heading-holding modes)"),
     _p("MAN_TIMEOUT", 0.5, 0.05, 10.0, "s", "pilot input older than this is zero"),
+    _p("MAN_DEADBAND", 0.1, 0.0, 0.5, "-", "sticks within this fraction of full are neutral "
+       "(ALT_HOLD heave, POSHOLD)"),
+    _p("PILOT_SPEED_UP", 0.5, 0.01, 5.0, "m/s", "rising speed at full heave stick (ALT_HOLD, "
+       "POSHOLD)"),
+    _p("PILOT_SPEED_DN", 0.0, 0.0, 5.0, "m/s", "sinking speed at full heave stick; 0 = "
+       "PILOT_SPEED_UP"),
+    _p("PILOT_SPEED_XY", 0.5, 0.01, 5.0, "m/s", "horizontal speed at full forward or lateral "
+       "stick (POSHOLD)"),
     # --- missions (AUTO)
     _p("MIS_SPEED", 0.5, 0.01, 3.0, "m/s", "cruise speed of mission legs (DO_CHANGE_SPEED "
        "changes it for the mission)"),

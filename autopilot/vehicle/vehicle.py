@@ -6,8 +6,10 @@ every closed-loop mode; what differs per mode is the reference it tracks:
 
 * MANUAL: pilot forces and moments (MANUAL_CONTROL) straight to the mixer, no stabilisation.
 * STABILIZE: attitude held (level, heading held, pilot yaw rate); pilot surge, sway, heave.
-* ALT_HOLD: depth and attitude held; pilot surge and sway.
-* POSHOLD: the 6-DOF pose at mode entry, reached through the reference model.
+* ALT_HOLD: depth and attitude held; pilot surge and sway, heave stick a climb rate
+  (``pilot.py``).
+* POSHOLD: the 6-DOF pose at mode entry, reached through the reference model; the sticks
+  move it at the velocities they ask for (``pilot.py``), and on release it brakes and holds.
 * GUIDED: external setpoints (``guided_*``), through the reference model unless a stream brings
   consistent velocity (and acceleration); a stream that stops for GUID_TIMEOUT -> hold. With
   the test aid ``--trajectory`` and no setpoint yet, GUIDED flies that trajectory.
@@ -49,6 +51,7 @@ from autopilot.vehicle.mission_runner import MissionRunner, Settings
 from autopilot.vehicle.modes import CLOSED_LOOP, IMPLEMENTED, RTL, Mode
 from autopilot.vehicle.nav_input import NavSample
 from autopilot.vehicle.param_registry import ParamSet
+from autopilot.vehicle.pilot import PilotInput, PilotSettings, velocity_command
 
 N_THRUSTERS = 6
 ARM_FORCE_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: skip the checks
@@ -81,15 +84,6 @@ class Setpoint:
         return bool(np.isfinite(self.pos[:3]).all() and np.isfinite(self.vel[:3]).all())
 
 
-@dataclass
-class PilotInput:
-    x: float = 0.0  # -1 ... 1 forward
-    y: float = 0.0  # -1 ... 1 right
-    z: float = 0.0  # -1 ... 1 down
-    r: float = 0.0  # -1 ... 1 yaw right
-    wall: float = -math.inf
-
-
 class Vehicle:
     def __init__(self, params: ParamSet, controller: str = "antsmc",
                  trajectory_name: str = "hold") -> None:
@@ -107,6 +101,7 @@ class Vehicle:
         self.last_ref: Reference | None = None
         self.last_thrust: Vec = np.zeros(N_THRUSTERS)
         self._target: Vec = np.zeros(6)  # hold / reference-model target
+        self._stick_moving = np.zeros(6, dtype=bool)  # axes the sticks move (or brake)
         self.samples = 0
         self.rejected: dict[str, int] = {}
         self.events: list[str] = []
@@ -135,6 +130,9 @@ class Vehicle:
         self.man_gain = p["MAN_GAIN"]
         self.man_yaw_rate = p["MAN_YAW_RATE"]
         self.man_timeout = p["MAN_TIMEOUT"]
+        self.pilot_settings = PilotSettings(p["PILOT_SPEED_UP"], p["PILOT_SPEED_DN"],
+                                            p["PILOT_SPEED_XY"], p["MAN_YAW_RATE"],
+                                            p["MAN_DEADBAND"])
         self.authority = thrust_authority(config.thruster_geometry(p))
         self.origin = self._origin(p)
         self.mission.origin = self.origin
@@ -363,6 +361,7 @@ class Vehicle:
             if self.mode == Mode.SURFACE:
                 self._target[2] = min(eta[2], 0.0)
             self._need_reset = False
+            self._stick_moving[:] = False
             self._t_prev = s.t
             self.loop.start(s.t, eta)
         dt = s.t - self._t_prev
@@ -379,7 +378,10 @@ class Vehicle:
         override: dict[int, float] = {}
         if self.mode in (Mode.STABILIZE, Mode.ALT_HOLD):
             self._target[5] += dt * pilot.r * self.man_yaw_rate
-            ref = self.refmodel.step(self._target, dt)
+            if self.mode == Mode.ALT_HOLD:
+                ref = self._stick_step(pilot, eta, dt, horizontal=False)
+            else:
+                ref = self.refmodel.step(self._target, dt)
             free = (0, 1, 2) if self.mode == Mode.STABILIZE else (0, 1)
             x, v = ref.eta.copy(), ref.eta_dot.copy()
             assert eta_dot is not None
@@ -407,7 +409,7 @@ class Vehicle:
                 self.last_thrust = np.zeros(N_THRUSTERS)
                 return None
         else:  # POSHOLD
-            ref = self.refmodel.step(self._target, dt)
+            ref = self._stick_step(pilot, eta, dt, horizontal=True)
         heading_free = self._heading_free()
         out = self.loop.step_ref(s.t, eta, nu, ref, override or None, heading_free=heading_free)
         if heading_free and self.loop.heading is not None:  # follow the heading flown
@@ -421,6 +423,27 @@ class Vehicle:
         self.last_output, self.last_ref = out, out.ref  # out.ref: with the loop's heading
         self.last_thrust = out.thrust
         return out
+
+    def _stick_step(self, pilot: PilotInput, eta: Vec, dt: float, horizontal: bool
+                    ) -> Reference:
+        """Reference-model step toward the held pose, at the sticks' velocities on the axes
+        they move. An axis whose stick returns to neutral brakes (velocity 0, within the
+        acceleration limit) and is held where it stops, so it does not overshoot and come
+        back; rising stops at the surface."""
+        v = velocity_command(pilot, float(eta[5]), self.pilot_settings, horizontal)
+        asked = np.isfinite(v)
+        rm = self.refmodel
+        braking = self._stick_moving & ~asked & (np.abs(rm.v) > 1e-3)
+        v[braking] = 0.0
+        if asked[2] and v[2] < 0.0:  # rising: slow down in time to stop at the surface
+            depth = float(rm.x[2])
+            v[2] = max(v[2], -math.sqrt(2.0 * rm.gains.a_max[2] * depth)) if depth > 0.0 \
+                else np.nan
+        self._stick_moving = np.isfinite(v)
+        ref = rm.step(self._target, dt, v if self._stick_moving.any() else None)
+        self._target = np.where(self._stick_moving, ref.eta, self._target)
+        self._target[2] = max(self._target[2], 0.0)  # never above the surface
+        return ref
 
     def _heading_free(self) -> bool:
         """Nobody set the heading: an AUTO leg without a yaw of its own, or a GUIDED setpoint

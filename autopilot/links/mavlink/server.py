@@ -102,6 +102,7 @@ class MavlinkServer:
         self.gcs_heartbeat_wall: float | None = None
         self.boot_texts: list[str] = []  # said to each ground station when it first appears
         self._gcs_seen: set[tuple[int, int]] = set()
+        self._gcs_ignored: set[int] = set()
         self.handled = 0
         self.refused = 0
         self._refusal_said: dict[str, float] = {}
@@ -181,10 +182,24 @@ class MavlinkServer:
                 self.ep.reply(to, msg)
 
     def _on_heartbeat(self, msg: Any, sender: Sender) -> None:
-        if msg.type == m.MAV_TYPE_GCS:
+        """The operator's ground station is system MAV_GCS_SYSID, whatever its MAV_TYPE (an
+        operator driving through mavros sends ONBOARD_CONTROLLER), as ArduPilot's parameter of
+        that name; 0 keeps the older rule, any MAV_TYPE_GCS. A MAV_TYPE_GCS system that does
+        not count is said once, so a ground station on another system ID is not a surprise."""
+        sysid = msg.get_srcSystem()
+        mine = int(self.params.params["MAV_GCS_SYSID"])
+        gcs_type = msg.type == m.MAV_TYPE_GCS
+        if (sysid == mine) if mine else gcs_type:
             self.gcs_heartbeat_wall = time.monotonic()
             self.vehicle.on_gcs_heartbeat(self.gcs_heartbeat_wall)
-            who = (msg.get_srcSystem(), msg.get_srcComponent())
+        elif gcs_type and sysid not in self._gcs_ignored:
+            self._gcs_ignored.add(sysid)
+            text = (f"GCS system {sysid} heard, MAV_GCS_SYSID is {mine}: its heartbeats do "
+                    "not keep the GCS failsafe quiet")
+            self.say(text)
+            self.statustext(text, m.MAV_SEVERITY_NOTICE, sender)
+        if gcs_type:
+            who = (sysid, msg.get_srcComponent())
             if who not in self._gcs_seen:
                 self._gcs_seen.add(who)
                 for text in self.boot_texts:

@@ -1,0 +1,131 @@
+"""Pilot sticks in ALT_HOLD and POSHOLD (autopilot/vehicle/pilot.py), ArduSub's conventions:
+the heave stick is a climb rate, POSHOLD's sticks move the held pose (issue 17)."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from autopilot.vehicle.modes import Mode
+from autopilot.vehicle.pilot import (
+    PilotInput,
+    PilotSettings,
+    climb_rate,
+    shaped,
+    velocity_command,
+)
+from tests.mavclient import mavutil
+from tests.test_failsafe import Rig
+from tests.test_mavlink_guided import dive_to, guided_armed
+
+ml = mavutil.mavlink
+S = PilotSettings(speed_up=0.5, speed_dn=0.0, speed_xy=0.4, yaw_rate=0.5, deadband=0.1)
+
+
+@given(st.floats(-1.0, 1.0), st.floats(0.0, 0.5))
+def test_shaped_stick_is_continuous_odd_and_bounded(stick: float, db: float) -> None:
+    out = shaped(stick, db)
+    assert -1.0 <= out <= 1.0
+    assert shaped(-stick, db) == -out
+    if abs(stick) <= db:
+        assert out == 0.0
+    else:  # linear from the deadband's edge: (|s| - db) / (1 - db)
+        assert out == pytest.approx(math.copysign((abs(stick) - db) / (1 - db), stick))
+
+
+def test_climb_rates_and_body_to_ned_velocities() -> None:
+    assert climb_rate(1.0, S) == 0.5  # full down: PILOT_SPEED_DN 0 means PILOT_SPEED_UP
+    assert climb_rate(-1.0, S) == -0.5
+    assert climb_rate(0.05, S) == 0.0  # inside the deadband
+    assert climb_rate(0.55, S) == pytest.approx(0.25)  # halfway past the deadband
+    fast_down = PilotSettings(0.5, 1.0, 0.4, 0.5, 0.1)
+    assert climb_rate(1.0, fast_down) == 1.0 and climb_rate(-1.0, fast_down) == -0.5
+    # heading east (psi = 90 deg): forward stick is +east, right stick is +south
+    v = velocity_command(PilotInput(x=1.0, y=0.0, z=0.0, r=0.0), math.pi / 2, S, True)
+    assert v[0] == pytest.approx(0.0, abs=1e-12) and v[1] == pytest.approx(0.4)
+    assert np.isnan(v[[2, 3, 4, 5]]).all()
+    v = velocity_command(PilotInput(x=0.0, y=1.0, z=0.0, r=-1.0), math.pi / 2, S, True)
+    assert v[0] == pytest.approx(-0.4) and v[1] == pytest.approx(0.0, abs=1e-12)
+    assert v[5] == -0.5
+    # ALT_HOLD: only heave is a velocity; the pilot drives surge and sway as forces
+    v = velocity_command(PilotInput(x=1.0, y=1.0, z=1.0, r=1.0), 0.0, S, False)
+    assert v[2] == 0.5 and np.isnan(v[[0, 1, 3, 4, 5]]).all()
+
+
+def stick(rig: Rig, seconds: float, **axes: float) -> None:
+    for _ in range(int(round(seconds / 0.01))):
+        rig.v.pilot_input(axes.get("x", 0.0), axes.get("y", 0.0), axes.get("z", 0.0),
+                          axes.get("r", 0.0), rig.plant.t)
+        rig.step()
+
+
+def test_alt_hold_heave_stick_is_a_climb_rate_and_neutral_holds() -> None:
+    """Full down stick for 10 s at PILOT_SPEED_UP 0.5 m/s (DN 0 = UP) sinks about 5 m (less
+    the reference model's acceleration to 0.5 m/s at REF_AMAX 0.3 m/s^2: 0.42 m); released,
+    the vehicle brakes (another 0.42 m) and holds the depth it stopped at."""
+    r = Rig()
+    r.armed_in(Mode.ALT_HOLD)
+    r.run(2.0)
+    z0 = r.plant.eta[2]
+    stick(r, 10.0, z=1.0)
+    sunk = r.plant.eta[2] - z0
+    assert 4.3 < sunk < 5.1, sunk
+    stick(r, 15.0)  # neutral: brake, then hold
+    z_hold = r.plant.eta[2]
+    stick(r, 10.0)
+    assert abs(r.plant.eta[2] - z_hold) < 0.01
+    assert r.plant.eta[2] - z0 < sunk + 0.6  # braked: at most the stopping distance more
+    # rising stops at the surface instead of commanding the vehicle out of the water
+    stick(r, 25.0, z=-1.0)
+    assert r.v._target[2] >= 0.0 and r.plant.eta[2] > -0.05
+
+
+def test_poshold_sticks_move_the_held_pose_along_the_heading() -> None:
+    r = Rig()
+    r.armed_in(Mode.POSHOLD)
+    r.run(1.0)
+    start = r.plant.eta.copy()
+    stick(r, 10.0, x=1.0)  # forward at PILOT_SPEED_XY 0.5 m/s along psi = 0 (north)
+    stick(r, 10.0)
+    moved = r.plant.eta - start
+    assert 4.0 < moved[0] < 5.6 and abs(moved[1]) < 0.05 and abs(moved[2]) < 0.05, moved
+    held = r.plant.eta.copy()
+    stick(r, 5.0)
+    assert np.linalg.norm(r.plant.eta[:3] - held[:3]) < 0.01
+    stick(r, 4.0, r=1.0)  # yaw stick: MAN_YAW_RATE 0.5 rad/s for 4 s, less the ramps
+    stick(r, 6.0)
+    assert 1.2 < r.plant.eta[5] - start[5] < 2.1
+
+
+def test_stack_alt_hold_and_poshold_follow_manual_control(stack, figure) -> None:
+    """The report's tries over MAVLink: 5 s of full down stick in ALT_HOLD (was 0.00 m), then
+    5 s of forward stick in POSHOLD (was 0.00 m)."""
+    s, gcs = stack(speedup=2.0)
+    guided_armed(gcs)
+    at = dive_to(gcs, 0.5)
+    assert gcs.command(ml.MAV_CMD_DO_SET_MODE, 1, int(Mode.ALT_HOLD), 0).result == 0
+
+    def hold_stick(seconds: float, x: int, z: int) -> None:
+        end = time.monotonic() + seconds / 2.0  # speedup 2
+        while time.monotonic() < end:
+            gcs.mav.manual_control_send(1, x, 0, z, 0, 0)
+            gcs.c.recv_match(type="LOCAL_POSITION_NED", blocking=True, timeout=0.05)
+
+    hold_stick(5.0, 0, 0)  # z = 0: full down
+    hold_stick(3.0, 0, 500)
+    down = gcs.recv("LOCAL_POSITION_NED")
+    assert 1.5 < down.z - at.z < 3.0, (at.z, down.z)
+    assert gcs.command(ml.MAV_CMD_DO_SET_MODE, 1, int(Mode.POSHOLD), 0).result == 0
+    yaw = gcs.recv("ATTITUDE").yaw
+    hold_stick(5.0, 1000, 500)
+    hold_stick(3.0, 0, 500)
+    fwd = gcs.recv("LOCAL_POSITION_NED")
+    along = (fwd.x - down.x) * math.cos(yaw) + (fwd.y - down.y) * math.sin(yaw)
+    assert 1.5 < along < 3.2 and abs(fwd.z - down.z) < 0.05, (along, fwd.z, down.z)
+    figure(f"pilot sticks over MAVLink: ALT_HOLD 5 s full down stick {down.z - at.z:.2f} m "
+           f"deeper; POSHOLD 5 s full forward stick {along:.2f} m along the heading")
