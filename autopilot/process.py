@@ -22,9 +22,11 @@ from autopilot.cli_common import (
     add_can_options,
     add_param_options,
     fail,
+    hold_stop_signals,
     on_stop_signals,
     open_can,
     params_from_args,
+    stop_during_start_up,
 )
 from autopilot.core.mission import MissionError, check_item, check_mission
 from autopilot.core.reference import TRAJECTORIES
@@ -214,6 +216,7 @@ def build_parser() -> ArgumentParser:
     return ap
 
 
+@stop_during_start_up(PROG)
 def main(argv: Sequence[str] | None = None) -> int:
     args: argparse.Namespace = build_parser().parse_args(argv)
     try:
@@ -248,6 +251,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                   flush=True)
     state_dir = store.path.parent if store is not None else \
         user_file.parent if user_file is not None else None
+    hold_stop_signals()  # from the run marker on, a stop waits for the loop, which clears it
     marker = RunMarker(state_dir / "run-state") if state_dir is not None else None
     why_started = marker.start() if marker is not None else "started"
     if why_started != "started":

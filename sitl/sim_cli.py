@@ -6,10 +6,19 @@ import argparse
 import math
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from autopilot.cli_common import ArgumentParser, add_param_options, fail, params_from_args
+from autopilot.cli_common import (
+    ArgumentParser,
+    Stopped,
+    add_param_options,
+    fail,
+    params_from_args,
+    raise_on_stop_signals,
+    stop_signals_held,
+)
 from autopilot.core.currents import CURRENT_MODEL_NAMES
 from autopilot.core.reference import TRAJECTORIES
 from autopilot.links.csv_log import rows_from_arrays, write_csv
@@ -18,6 +27,9 @@ from autopilot.vehicle import config
 from autopilot.vehicle.param_registry import ParamError, ParamSet
 from sitl.metrics import RunMetrics, compute_metrics
 from sitl.simulation import CONTROLLERS, INTEGRATOR_NAMES, SimResult, SimulationDiverged, simulate
+
+if TYPE_CHECKING:
+    from sitl.batch import BatchResult
 
 PROG = "uuv-sim"
 
@@ -98,7 +110,15 @@ def result_metrics(params: ParamSet, r: SimResult) -> RunMetrics:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    raise_on_stop_signals()  # SIGINT/SIGTERM: a one-line report and 130/143, no traceback
+    try:
+        return run(build_parser().parse_args(argv))
+    except Stopped as stop:
+        print(f"{PROG}: stopped by {stop.name}; nothing written", file=sys.stderr)
+        return stop.exit_code
+
+
+def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.duration) and args.duration > 0):
         fail(PROG, f"--duration must be a positive number of seconds, got {args.duration:g}")
     try:
@@ -121,6 +141,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                           compiled=not (args.reference or args.python))
     except SimulationDiverged as exc:
         fail(PROG, f"simulation diverged: {exc}", code=1)
+    try:
+        write_outputs(args, params, result)
+    except Stopped as stop:
+        print(f"{PROG}: stopped by {stop.name} while writing the run's outputs (they may be "
+              "incomplete)", file=sys.stderr)
+        return stop.exit_code
+    return 0
+
+
+def write_outputs(args: argparse.Namespace, params: ParamSet, result: SimResult) -> None:
     metrics = result_metrics(params, result)
     if not args.quiet:
         currents = {0: "off", 1: "constant", 2: "paper"}[int(params["CUR_MODEL"])]
@@ -140,7 +170,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"wrote {len(paths)} figures to {args.plots}")
     except OSError as exc:
         fail(PROG, f"cannot write output: {exc.filename}: {exc.strerror}", code=1)
-    return 0
 
 
 def run_batch(args: argparse.Namespace, params: ParamSet) -> int:
@@ -154,31 +183,63 @@ def run_batch(args: argparse.Namespace, params: ParamSet) -> int:
     first = int(params["SIM_SEED"])
     seeds = list(range(first, first + args.runs))
     n_steps = int(round(args.duration / params["SIM_DT"]))
+    columns: dict[str, float | str] = {"controller": args.controller, **{
+        n: params[n] for n in ("CUR_MU", "CUR_KAPPA", "CUR_SIGMA", "SIM_DT", "SIM_INTEG",
+                               "ASMC_ADAPT", "ASMC_LEAK", "ASMC_DOB_W", "THR_ALLOC",
+                               "GUID_CUR_HDG")}}
     from tqdm import tqdm
 
-    with tqdm(total=n_steps, desc=f"{args.runs} runs", unit="step", disable=args.quiet,
-              file=sys.stderr) as bar:
-
-        def progress(done: int) -> None:
-            bar.update(max(0, min(done, n_steps) - bar.n))
-
-        if not vectorised(params, args.controller) and not args.quiet:
-            print(f"{PROG}: {args.controller} with these parameters runs seed by seed on the "
-                  "Python paths (about 1 s per 100 s run and core)", file=sys.stderr)
-        result = simulate_batch_parallel(params, seeds, args.duration, args.scenario,
-                                         progress=progress, controller=args.controller)
+    parts: list[BatchResult] = []  # the runs finished so far: what a stop writes
+    written = False
     try:
-        write_runs_csv(args.runs_csv, result, {"controller": args.controller, **{
-            n: params[n] for n in ("CUR_MU", "CUR_KAPPA", "CUR_SIGMA", "SIM_DT", "SIM_INTEG",
-                                   "ASMC_ADAPT", "ASMC_LEAK", "ASMC_DOB_W", "THR_ALLOC",
-                                   "GUID_CUR_HDG")}})
-        if args.runs_plot:
-            distribution_plot(args.runs_plot, result)
-    except OSError as exc:
-        fail(PROG, f"cannot write output: {exc.filename}: {exc.strerror}", code=1)
-    if not args.quiet:
-        print(summary(result))
+        with tqdm(total=n_steps, desc=f"{args.runs} runs", unit="step", disable=args.quiet,
+                  file=sys.stderr) as bar:
+
+            def progress(done: int) -> None:
+                bar.update(max(0, min(done, n_steps) - bar.n))
+
+            if not vectorised(params, args.controller) and not args.quiet:
+                print(f"{PROG}: {args.controller} with these parameters runs seed by seed on "
+                      "the Python paths (about 1 s per 100 s run and core)", file=sys.stderr)
+            result = simulate_batch_parallel(params, seeds, args.duration, args.scenario,
+                                             progress=progress, controller=args.controller,
+                                             finished=parts.append)
+        try:
+            with stop_signals_held():  # the CSV is written whole
+                write_runs_csv(args.runs_csv, result, columns)
+                written = True
+            if args.runs_plot:
+                distribution_plot(args.runs_plot, result)
+        except OSError as exc:
+            fail(PROG, f"cannot write output: {exc.filename}: {exc.strerror}", code=1)
+        if not args.quiet:
+            print(summary(result))
+    except Stopped as stop:
+        return stopped_batch(stop, args, parts, columns, written)
     return 0
+
+
+def stopped_batch(stop: Stopped, args: argparse.Namespace, parts: list[BatchResult],
+                  columns: dict[str, float | str], written: bool) -> int:
+    """A stopped --runs: the runs that finished go to --runs-csv (in seed order; no summary, no
+    plot) unless they are there already, and one line says how many and where."""
+    from sitl.batch import concat
+    from sitl.campaign_report import write_runs_csv
+
+    done = sum(len(p.seeds) for p in parts)
+    head = f"{PROG}: stopped by {stop.name} after {done} of {args.runs} runs"
+    if not parts:
+        print(f"{head}; nothing written", file=sys.stderr)
+        return stop.exit_code
+    try:
+        if not written:
+            write_runs_csv(args.runs_csv, concat(sorted(parts, key=lambda p: int(p.seeds[0]))),
+                           columns)
+    except OSError as exc:
+        print(f"{head}; cannot write {exc.filename}: {exc.strerror}", file=sys.stderr)
+    else:
+        print(f"{head}; those {done} are in {args.runs_csv}", file=sys.stderr)
+    return stop.exit_code
 
 
 def result_to_log(r: SimResult) -> dict[str, np.ndarray]:

@@ -15,6 +15,7 @@ from autopilot.cli_common import (
     on_stop_signals,
     open_can,
     params_from_args,
+    stop_during_start_up,
 )
 from autopilot.core.currents import CURRENT_MODEL_NAMES
 from autopilot.links.can_node import CanNode
@@ -60,6 +61,7 @@ def resolve(args: argparse.Namespace) -> ParamSet:
     return params
 
 
+@stop_during_start_up(PROG)
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if not (math.isfinite(args.speedup) and args.speedup >= 0):

@@ -20,11 +20,14 @@ The campaign file is TOML::
 Every case (one parameter set and controller) runs its seeds as one batch (``sitl.batch``:
 compiled or vectorised for the printed ANTSMC, else Python single runs), and its rows are
 appended to ``runs.csv`` when the case is complete; a campaign started again skips the cases
-already there, so an interrupted campaign loses at most the case in progress.
+already there, so an interrupted campaign loses at most the case in progress. SIGINT or
+SIGTERM stops it at once: the worker processes (or the local Dask cluster's) are killed, the
+complete cases stay in ``runs.csv``, one line says how many, and the exit code is 130 / 143.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import itertools
 import json
@@ -36,7 +39,13 @@ from typing import Any
 
 import numpy as np
 
-from autopilot.cli_common import ArgumentParser, fail
+from autopilot.cli_common import (
+    ArgumentParser,
+    Stopped,
+    fail,
+    raise_on_stop_signals,
+    stop_signals_held,
+)
 from autopilot.vehicle.control_loop import CONTROLLERS
 from autopilot.vehicle.param_registry import ParamError, ParamSet
 from sitl.batch import BatchResult, simulate_batch_parallel
@@ -112,6 +121,15 @@ def finished_cases(path: Path) -> set[str]:
         return {row["case"] for row in csv.DictReader(fh)}
 
 
+def stored(path: Path) -> tuple[int, int]:
+    """The number of complete cases and of runs in a runs.csv."""
+    if not path.exists():
+        return 0, 0
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    return len({r["case"] for r in rows}), len(rows)
+
+
 def append_case(path: Path, case: Case, result: BatchResult) -> None:
     rows = per_run_rows(result)
     new = not path.exists()
@@ -154,30 +172,73 @@ def run_case(case: Case, seeds: list[int], duration: float, scenario: str) -> Ba
 
 
 def run_on_dask(where: str, pending: list[Case], seeds: list[int],
-                duration: float, scenario: str, runs_csv: Path) -> None:
+                duration: float, scenario: str, runs_csv: Path, done: list[Case]) -> None:
+    """The pending cases on Dask; each complete case is appended to runs_csv (and to done) as
+    it arrives."""
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
         fail(PROG, "--dask needs the 'distributed' extra: pip install 'uuv-autopilot[distributed]'")
     cluster = None
-    if where == "local":
-        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=None)
-        client = Client(cluster)
-    else:
-        client = Client(where)
+    client = None
     try:
+        if where == "local":
+            cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                   host="127.0.0.1", dashboard_address=None)
+            client = Client(cluster)
+        else:
+            client = Client(where)
         futures = {client.submit(run_case, case, seeds, duration, scenario, pure=False): case
                    for case in pending}
         for fut in as_completed(futures):
-            append_case(runs_csv, futures[fut], fut.result())
+            result = fut.result()
+            with stop_signals_held():  # a case is appended whole
+                append_case(runs_csv, futures[fut], result)
+                done.append(futures[fut])
+    except Stopped:
+        _stop_dask(client, cluster, local=where == "local")
+        client = cluster = None
+        raise
     finally:
-        client.close()
+        if client is not None:
+            client.close()
         if cluster is not None:
             cluster.close()
 
 
+def _stop_dask(client: Any, cluster: Any, local: bool) -> None:
+    """A stop: the local cluster's worker processes are killed first (a running case cannot be
+    interrupted otherwise, and its nanny would wait for it), then the client and the cluster are
+    closed, a second each; what Dask logs meanwhile (a nanny restarting its worker) is not
+    shown. A remote cluster's running cases end on their own; the client's closing releases
+    the rest."""
+    import logging
+    import multiprocessing
+
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+    if local:
+        for p in multiprocessing.active_children():  # the local workers
+            p.kill()
+    for closing in (client, cluster):
+        if closing is not None:
+            with contextlib.suppress(Exception):
+                closing.close(timeout=1)
+    if local:
+        for p in multiprocessing.active_children():  # one a nanny restarted meanwhile
+            p.kill()
+            p.join(1)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    raise_on_stop_signals()  # SIGINT/SIGTERM: a one-line report and 130/143, no traceback
+    try:
+        return run(argv)
+    except Stopped as stop:
+        print(f"{PROG}: stopped by {stop.name} before any case ran", file=sys.stderr)
+        return stop.exit_code
+
+
+def run(argv: Sequence[str] | None) -> int:
     ap = ArgumentParser(prog=PROG, description="Run a resumable Monte Carlo campaign file.")
     ap.add_argument("file", type=Path)
     ap.add_argument("--out", type=Path, help="output folder (overrides the file's 'out')")
@@ -209,20 +270,31 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.max_cases is not None:
         pending = pending[:args.max_cases]
     scenario = spec.get("scenario", "paper-helix")
-    if args.dask:
-        run_on_dask(args.dask, pending, seeds, duration, scenario, runs_csv)
-    else:
-        for case in tqdm(pending, desc="cases", unit="case", file=sys.stderr):
-            params, controller = case_setup(case)
-            result = simulate_batch_parallel(params, seeds, duration, scenario,
-                                             controller=controller)
-            append_case(runs_csv, case, result)
-    if runs_csv.exists():
-        everything = read_all(runs_csv)
-        text = summary(everything)
-        (out / "summary.txt").write_text(text + "\n")
-        distribution_plot(out / "distribution.png", everything)
-        print(text)
+    ran: list[Case] = []  # the cases completed (and appended) in this session
+    try:
+        if args.dask:
+            run_on_dask(args.dask, pending, seeds, duration, scenario, runs_csv, ran)
+        else:
+            with tqdm(pending, desc="cases", unit="case", file=sys.stderr) as bar:
+                for case in bar:
+                    params, controller = case_setup(case)
+                    result = simulate_batch_parallel(params, seeds, duration, scenario,
+                                                     controller=controller)
+                    with stop_signals_held():  # a case is appended whole
+                        append_case(runs_csv, case, result)
+                        ran.append(case)
+        if runs_csv.exists():
+            everything = read_all(runs_csv)
+            text = summary(everything)
+            (out / "summary.txt").write_text(text + "\n")
+            distribution_plot(out / "distribution.png", everything)
+            print(text)
+    except Stopped as stop:
+        kept, rows = stored(runs_csv)
+        print(f"{PROG}: stopped by {stop.name} after {len(ran)} of {len(pending)} cases "
+              f"({len(ran) * count} runs); {runs_csv} has {kept} complete cases ({rows} runs), "
+              "run again to resume", file=sys.stderr)
+        return stop.exit_code
     return 0
 
 

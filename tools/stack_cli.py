@@ -114,16 +114,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     procs: dict[str, subprocess.Popen[str]] = {}
     threads = []
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    for name, cmd in (("autopilot", ap_cmd), ("sitl", sitl_cmd)):
-        p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                             env=env)
-        procs[name] = p
-        assert p.stdout is not None
-        th = threading.Thread(target=_forward, args=(p.stdout, name), daemon=True)
-        th.start()
-        threads.append(th)
     code = 0
     try:
+        for name, cmd in (("autopilot", ap_cmd), ("sitl", sitl_cmd)):
+            if stopping.is_set():  # stopped while starting: start no more
+                break
+            # own process group: a terminal's Ctrl-C reaches the stack only, which stops the
+            # children with SIGTERM (no KeyboardInterrupt traceback of a child still importing)
+            p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                 text=True, env=env, process_group=0)
+            procs[name] = p
+            assert p.stdout is not None
+            th = threading.Thread(target=_forward, args=(p.stdout, name), daemon=True)
+            th.start()
+            threads.append(th)
         while not stopping.is_set():
             sitl_rc, ap_rc = procs["sitl"].poll(), procs["autopilot"].poll()
             if sitl_rc is not None:
@@ -148,7 +152,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 rc = p.wait()
                 print(f"{PROG}: {name} did not stop on SIGTERM; killed", flush=True)
                 code = code or 1
-            if rc not in (0, -signal.SIGTERM) and code == 0 and not stopping.is_set():
+            # stopped by our SIGTERM: 0 from the loop, 143 during its start-up, or killed by it
+            # before its handlers were installed
+            if rc not in (0, 128 + signal.SIGTERM, -signal.SIGTERM) and code == 0 \
+                    and not stopping.is_set():
                 code = rc if rc > 0 else 1
         for th in threads:
             th.join(timeout=2)
