@@ -234,3 +234,51 @@ def test_serial_link_resynchronises_through_noise_at_57600_baud() -> None:
         ep.close()
         os.close(master)
         os.close(slave)
+
+
+def test_the_autopilot_answers_through_a_noisy_serial_radio(stack) -> None:
+    """The real autopilot on a pseudo-terminal as its telemetry radio (``--mavlink
+    /dev/pts/N,57600``): PARAM_REQUEST_READs with noise between them, written at 57600 baud
+    pacing in pieces; every one is answered with its PARAM_VALUE through the same line."""
+    s, _ = stack(sitl=False)
+    assert s.ap is not None
+    s.ap.stop()
+    master, slave = os.openpty()
+    try:
+        os.set_blocking(master, False)
+        s.start_autopilot("--mavlink", f"{os.ttyname(slave)},57600")
+        enc = m.MAVLink(None, srcSystem=255, srcComponent=190)
+        names = [b"MIS_SPEED", b"SYSID_THISMAV", b"REF_VMAX", b"MAN_GAIN", b"SURF_SPEED"]
+        rng = np.random.default_rng(5)
+        line = bytearray()
+        for name in names * 2:
+            noise = rng.bytes(int(rng.integers(5, 60)))
+            if rng.random() < 0.5:
+                noise = b"\xfd\xf0\x00" + noise  # looks like the start of a long frame
+            line += noise + bytes(m.MAVLink_param_request_read_message(1, 1, name, -1)
+                                  .pack(enc))
+        parser = m.MAVLink(None)
+        parser.robust_parsing = True
+        answered: list[str] = []
+        t0 = time.monotonic()
+        pos = 0
+        end = t0 + 15.0
+        while time.monotonic() < end and len(answered) < len(names) * 2:
+            if pos < len(line):
+                n = int(rng.integers(1, 33))
+                os.write(master, bytes(line[pos:pos + n]))
+                pos += n
+                time.sleep(max(0.0, t0 + pos / 5760 - time.monotonic()))
+            else:
+                time.sleep(0.01)
+            try:
+                data = os.read(master, 4096)
+            except BlockingIOError:
+                continue
+            for msg in parser.parse_buffer(data) or []:
+                if msg.get_type() == "PARAM_VALUE":
+                    answered.append(msg.param_id)
+        assert sorted(answered) == sorted(n.decode() for n in names * 2), answered
+    finally:
+        os.close(master)
+        os.close(slave)

@@ -26,6 +26,7 @@ and arming that need health are refused with the reason.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -102,6 +103,8 @@ class Vehicle:
         self.last_thrust: Vec = np.zeros(N_THRUSTERS)
         self._target: Vec = np.zeros(6)  # hold / reference-model target
         self._stick_moving = np.zeros(6, dtype=bool)  # axes the sticks move (or brake)
+        self.paused = False  # DO_PAUSE_CONTINUE in AUTO or GUIDED
+        self._resume_target: Vec = np.zeros(6)
         self.samples = 0
         self.rejected: dict[str, int] = {}
         self.events: list[str] = []
@@ -227,6 +230,7 @@ class Vehicle:
         if mode != Mode.AUTO or self.mode != Mode.AUTO:
             self.mission.pause()  # leaving AUTO pauses; entering restarts the current item
         self.mode = mode
+        self.paused = False
         self._need_reset = True
         self._surfaced = False
         if mode == Mode.GUIDED:
@@ -255,6 +259,75 @@ class Vehicle:
                                  nan6 if acc is None else np.asarray(acc, dtype=float),
                                  now if t is None else t, stream)
         self._traj = None
+
+    # -- commands (ArduSub's semantics) -----------------------------------------------------
+    def set_home(self, home_ned: Vec | None = None) -> str | None:
+        """DO_SET_HOME: ``home_ned`` (x, y, z), or the current position when None."""
+        if home_ned is None:
+            if self.last_sample is None:
+                return "no navigation yet"
+            home_ned = self.last_sample.eta[:3]
+        home = np.array(home_ned, dtype=float)
+        self.mission.home = home.copy()  # where a mission's RETURN_TO_LAUNCH goes
+        self._set_home(home)
+        return None
+
+    def guided_yaw(self, angle_deg: float, direction: float, relative: bool) -> str | None:
+        """CONDITION_YAW in GUIDED: absolute heading (deg, 0 north, clockwise), or an offset
+        of the held heading (``direction`` -1 anticlockwise, +1 or 0 clockwise); the position
+        target is kept. Reached through the reference model (rate bound REF_WMAX)."""
+        if self.mode != Mode.GUIDED:
+            return "only in GUIDED"
+        psi = self._target[5] + math.radians(angle_deg) * (-1.0 if direction < 0 else 1.0) \
+            if relative else math.radians(angle_deg)
+        psi = math.atan2(math.sin(psi), math.cos(psi))
+        sp = self.setpoint
+        keep = self._target[:3] if sp is None or sp.stream else \
+            np.where(np.isfinite(sp.pos[:3]), sp.pos[:3], self._target[:3])
+        self.guided_position(np.array([*keep, math.nan, math.nan, psi]))
+        return None
+
+    def change_speed(self, speed: float) -> str | None:
+        """DO_CHANGE_SPEED: horizontal speed of AUTO legs (from the next leg) and of GUIDED
+        position targets (the reference model's x, y velocity limit), as ArduSub's WPNAV
+        speed; -2 goes back to MIS_SPEED and REF_VMAX."""
+        base = config.reference_model_gains(self.params)
+        if speed == -2:
+            self.mission.speed = self.mission.settings.speed
+            self.refmodel.gains = base
+            return None
+        if not (math.isfinite(speed) and 0.0 < speed <= 5.0):
+            return f"speed {speed:g} m/s is not in (0, 5]"
+        self.mission.speed = speed
+        v_max = base.v_max.copy()
+        v_max[:2] = speed
+        self.refmodel.gains = dataclasses.replace(base, v_max=v_max)
+        return None
+
+    def pause(self, paused: bool) -> str | None:
+        """DO_PAUSE_CONTINUE in AUTO or GUIDED: pause brakes (within REF_AMAX) and holds where
+        it stops; continue resumes the current mission item, or the GUIDED target."""
+        if self.mode not in (Mode.AUTO, Mode.GUIDED):
+            return f"nothing to pause in {self.mode.name}"
+        if paused == self.paused:
+            return None
+        self.paused = paused
+        ref = self.last_ref
+        if paused:
+            if ref is not None:  # brake from where the reference is, without a jump
+                self.refmodel.x, self.refmodel.v = ref.eta.copy(), ref.eta_dot.copy()
+                self.refmodel.a = ref.eta_ddot.copy()
+                self._resume_target = self._target.copy()
+                self._target = ref.eta.copy()
+            self._stick_moving[:] = True
+            self.events.append(f"{self.mode.name} paused")
+        else:
+            if self.mode == Mode.AUTO:
+                self.mission.pause()  # the current item starts again from here
+            else:
+                self._target = self._resume_target
+            self.events.append(f"{self.mode.name} continued")
+        return None
 
     def pilot_input(self, x: float, y: float, z: float, r: float, wall: float) -> None:
         self.pilot = PilotInput(x, y, z, r, wall)
@@ -400,6 +473,8 @@ class Vehicle:
                 self.last_output, self.last_ref = None, ref
                 self.last_thrust = np.zeros(N_THRUSTERS)
                 return None
+        elif self.paused:  # AUTO or GUIDED, DO_PAUSE_CONTINUE: brake, then hold
+            ref = self._stick_step(PilotInput(), eta, dt, horizontal=True)
         elif self.mode == Mode.GUIDED:
             ref = self._guided_reference(s, dt)
         elif self.mode == Mode.AUTO:
@@ -448,6 +523,8 @@ class Vehicle:
     def _heading_free(self) -> bool:
         """Nobody set the heading: an AUTO leg without a yaw of its own, or a GUIDED setpoint
         (position or velocity) that gives neither yaw nor yaw rate. GUID_CUR_HDG acts there."""
+        if self.paused:
+            return False
         if self.mode == Mode.AUTO:
             return self.mission.heading_free
         sp = self.setpoint

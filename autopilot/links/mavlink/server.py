@@ -272,6 +272,28 @@ class MavlinkServer:
                 return m.MAV_RESULT_FAILED, f"Mode: standard mode {p[0]:g} is not supported"
             why = self._set_mode(BY_STANDARD[std])
             return (ok, None) if why is None else (denied, f"Mode: {why}")
+        if cmd in (m.MAV_CMD_NAV_LAND, m.MAV_CMD_NAV_LOITER_UNLIM):  # ArduSub: SURFACE, POSHOLD
+            mode = Mode.SURFACE if cmd == m.MAV_CMD_NAV_LAND else Mode.POSHOLD
+            why = self._set_mode(mode)
+            return (ok, None) if why is None else (denied, f"{mode.name}: {why}")
+        if cmd == m.MAV_CMD_CONDITION_YAW:  # as ArduSub: FAILED for fields out of range
+            if not (0.0 <= p[0] <= 360.0 and p[3] in (0.0, 1.0) and p[2] == p[2]):
+                return m.MAV_RESULT_FAILED, f"CONDITION_YAW: angle {p[0]:g} (0 ... 360) or " \
+                    f"relative {p[3]:g} (0 or 1) not valid"
+            why = v.guided_yaw(p[0], p[2], p[3] == 1.0)
+            return (ok, None) if why is None else (denied, f"CONDITION_YAW: {why}")
+        if cmd == m.MAV_CMD_DO_CHANGE_SPEED:
+            if p[1] == -1 or p[1] != p[1]:  # -1 (or unset): no change
+                return ok, None
+            why = v.change_speed(p[1])
+            return (ok, None) if why is None else (m.MAV_RESULT_FAILED, f"Speed: {why}")
+        if cmd == m.MAV_CMD_DO_PAUSE_CONTINUE:
+            if p[0] not in (0.0, 1.0):
+                return denied, f"Pause: param1 {p[0]:g} is neither 0 (pause) nor 1 (continue)"
+            why = v.pause(p[0] == 0.0)
+            return (ok, None) if why is None else (denied, f"Pause: {why}")
+        if cmd == m.MAV_CMD_DO_SET_HOME:
+            return self._set_home(p, msg)
         if cmd == m.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             why = v.return_to_launch()
             return (ok, None) if why is None else (denied, f"RTL: {why}")
@@ -335,6 +357,32 @@ class MavlinkServer:
             return m.MAV_RESULT_DENIED, f"Reposition: {why}"
         yaw = math.radians(p[3]) if p[3] == p[3] else s.eta[5]
         v.guided_position(np.array([x, y, z, 0.0, 0.0, yaw]))
+        return m.MAV_RESULT_ACCEPTED, None
+
+    def _set_home(self, p: list[float], msg: Any) -> tuple[int, str | None]:
+        """DO_SET_HOME: param1 1 = here, else lat/lon/alt (AMSL; COMMAND_INT: degE7 and the
+        message's frame, relative frames from the origin's altitude)."""
+        v = self.vehicle
+        if p[0] == 1:
+            why = v.set_home()
+        else:
+            lat, lon, alt = p[4], p[5], p[6]
+            if msg.get_type() == "COMMAND_INT":
+                lat, lon = lat * 1e-7, lon * 1e-7
+                if msg.frame in (m.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                 m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+                    alt += self.origin.alt
+            if not (all(math.isfinite(x) for x in (lat, lon, alt)) and abs(lat) <= 90
+                    and abs(lon) <= 180):
+                return m.MAV_RESULT_DENIED, f"Home: lat/lon/alt {lat:g}/{lon:g}/{alt:g} not valid"
+            x, y, _ = ned_from_geodetic(self.origin, math.radians(lat), math.radians(lon), 0.0)
+            z = self.origin.alt - alt
+            why = self._reachable(x, y, z)
+            if why is None:
+                why = v.set_home(np.array([x, y, z]))
+        if why is not None:
+            return m.MAV_RESULT_DENIED, f"Home: {why}"
+        self.ep.broadcast(self._home_position())
         return m.MAV_RESULT_ACCEPTED, None
 
     def _reachable(self, x: float, y: float, z: float) -> str | None:

@@ -1,0 +1,135 @@
+"""Commands ArduSub acts on, over MAVLink, with ArduSub's semantics (issue 17): NAV_LAND is
+SURFACE, NAV_LOITER_UNLIM POSHOLD, CONDITION_YAW turns in GUIDED, DO_CHANGE_SPEED sets the
+horizontal speed, DO_PAUSE_CONTINUE brakes and resumes, DO_SET_HOME moves home."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from autopilot.vehicle.modes import Mode
+from tests.mavclient import mavutil
+from tests.test_mavlink_guided import POS_ONLY, dive_to, guided_armed
+
+ml = mavutil.mavlink
+
+
+def goto(gcs, x: float, y: float, z: float) -> None:
+    gcs.mav.set_position_target_local_ned_send(0, 1, 1, ml.MAV_FRAME_LOCAL_NED, POS_ONLY,
+                                               x, y, z, 0, 0, 0, 0, 0, 0, 0, 0)
+
+
+def watch(gcs, seconds: float, kind: str = "LOCAL_POSITION_NED") -> list:
+    """Simulated ``seconds`` of one telemetry message (the stack runs at 4x)."""
+    out = []
+    end = time.monotonic() + seconds / 4.0
+    while time.monotonic() < end:
+        gcs.beat()
+        m = gcs.c.recv_match(type=kind, blocking=True, timeout=0.05)
+        if m is not None:
+            out.append(m)
+    return out
+
+
+def test_land_and_loiter_unlim_are_surface_and_poshold(stack) -> None:
+    s, gcs = stack(speedup=4.0)
+    guided_armed(gcs)
+    assert gcs.command(ml.MAV_CMD_NAV_LOITER_UNLIM).result == ml.MAV_RESULT_ACCEPTED
+    assert gcs.heartbeat(cond=lambda h: h.custom_mode == Mode.POSHOLD)
+    assert gcs.command(ml.MAV_CMD_NAV_LAND).result == ml.MAV_RESULT_ACCEPTED
+    assert gcs.heartbeat(cond=lambda h: h.custom_mode == Mode.SURFACE)
+
+
+def test_condition_yaw_in_guided(stack) -> None:
+    s, gcs = stack(speedup=4.0)
+    # outside GUIDED: refused with the reason
+    assert gcs.command(ml.MAV_CMD_CONDITION_YAW, 90, 0, 1, 0).result == ml.MAV_RESULT_DENIED
+    guided_armed(gcs)
+    dive_to(gcs, 0.5)
+    # absolute 90 deg (east): reached through the reference model; position kept
+    assert gcs.command(ml.MAV_CMD_CONDITION_YAW, 90, 0, 1, 0).result == ml.MAV_RESULT_ACCEPTED
+    att = watch(gcs, 12.0, "ATTITUDE")
+    assert abs(att[-1].yaw - math.pi / 2) < 0.02, att[-1].yaw
+    pos = gcs.recv("LOCAL_POSITION_NED")
+    assert abs(pos.z - 0.5) < 0.02 and math.hypot(pos.x, pos.y) < 0.05
+    # relative 45 deg anticlockwise: 45 deg
+    assert gcs.command(ml.MAV_CMD_CONDITION_YAW, 45, 0, -1, 1).result == ml.MAV_RESULT_ACCEPTED
+    att = watch(gcs, 10.0, "ATTITUDE")
+    assert abs(att[-1].yaw - math.pi / 4) < 0.02, att[-1].yaw
+    # out of range: FAILED, as ArduSub
+    assert gcs.command(ml.MAV_CMD_CONDITION_YAW, 400, 0, 1, 0).result == ml.MAV_RESULT_FAILED
+
+
+def test_change_speed_then_pause_and_continue_in_guided(stack, figure) -> None:
+    """DO_CHANGE_SPEED 0.2 m/s, then a target 3 m north: flown at 0.2 m/s (the reference
+    model's limit would be 0.5). Paused on the way: it brakes through the reference model's
+    velocity loop (bandwidth k = 4 REF_W_LIN = 2.4 rad/s, stopping distance 2 v / k = 2 x 0.2
+    / 2.4 = 0.167 m; the acceleration, 0.2 k / 2 = 0.24 m/s^2 at most, stays within REF_AMAX)
+    and holds where it stops; continued: it reaches the target."""
+    s, gcs = stack(speedup=4.0)
+    guided_armed(gcs)
+    start = dive_to(gcs, 0.5)
+    assert gcs.command(ml.MAV_CMD_DO_CHANGE_SPEED, 1, 0.2, -1).result == ml.MAV_RESULT_ACCEPTED
+    goto(gcs, start.x + 3.0, start.y, 0.5)
+    fly = watch(gcs, 8.0)
+    top = max(math.hypot(m.vx, m.vy) for m in fly)
+    assert 0.18 < top < 0.215, top
+    assert gcs.command(ml.MAV_CMD_DO_PAUSE_CONTINUE, 0).result == ml.MAV_RESULT_ACCEPTED
+    t_pause = gcs.recv("LOCAL_POSITION_NED")
+    held = watch(gcs, 8.0)
+    stop = held[len(held) // 2:]
+    spread = max(abs(m.x - stop[0].x) for m in stop)
+    # + up to one telemetry period (0.1 s at 0.2 m/s) between the pause and the sample read
+    assert spread < 0.005 and stop[0].x - t_pause.x < 0.167 + 0.02, \
+        (spread, stop[0].x - t_pause.x)
+    assert stop[0].x < start.x + 2.5  # really stopped short of the target
+    assert gcs.command(ml.MAV_CMD_DO_PAUSE_CONTINUE, 1).result == ml.MAV_RESULT_ACCEPTED
+    done = gcs.recv("LOCAL_POSITION_NED", 40, cond=lambda m: abs(m.x - start.x - 3.0) < 0.01
+                    and abs(m.vx) < 0.005)
+    assert abs(done.z - 0.5) < 0.02
+    # -2: back to REF_VMAX (0.5 m/s): the way back is faster
+    assert gcs.command(ml.MAV_CMD_DO_CHANGE_SPEED, 1, -2, -1).result == ml.MAV_RESULT_ACCEPTED
+    goto(gcs, start.x, start.y, 0.5)
+    back = max(math.hypot(m.vx, m.vy) for m in watch(gcs, 8.0))
+    assert back > 0.4, back
+    # a speed that is not one
+    assert gcs.command(ml.MAV_CMD_DO_CHANGE_SPEED, 1, 50, -1).result == ml.MAV_RESULT_FAILED
+    figure(f"DO_CHANGE_SPEED 0.2 m/s: flown at {top:.3f} m/s; DO_PAUSE_CONTINUE: stopped "
+           f"{(stop[0].x - t_pause.x) * 100:.1f} cm after the pause, held within "
+           f"{spread * 1000:.1f} mm; -2: {back:.2f} m/s")
+
+
+def test_set_home_here_and_at_a_position(stack) -> None:
+    s, gcs = stack(speedup=4.0)
+    guided_armed(gcs)
+    at = dive_to(gcs, 0.5)
+    assert gcs.command(ml.MAV_CMD_DO_SET_HOME, 1).result == ml.MAV_RESULT_ACCEPTED
+    home = gcs.recv("HOME_POSITION")
+    assert np.allclose([home.x, home.y, home.z], [at.x, at.y, at.z], atol=0.01)
+    origin = gcs.recv("GPS_GLOBAL_ORIGIN")
+    # COMMAND_INT (degE7; COMMAND_LONG's float32 latitude resolves only about 0.2 m here):
+    # 1e-5 deg north of the origin, 2 m deep. The WGS-84 meridian radius at 25.65 deg N is
+    # a (1 - e^2) / (1 - e^2 sin^2 lat)^1.5 = 6,347,372 m, so 1.108 m north.
+    def set_home_int(frame: int, alt: float) -> int:
+        gcs.mav.command_int_send(1, 1, frame, ml.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, 0, 0,
+                                 origin.latitude + 100, origin.longitude, alt)
+        return gcs.recv("COMMAND_ACK", cond=lambda a: a.command == ml.MAV_CMD_DO_SET_HOME
+                        ).result
+
+    amsl = origin.altitude * 1e-3 - 2.0
+    assert set_home_int(ml.MAV_FRAME_GLOBAL, amsl) == ml.MAV_RESULT_ACCEPTED
+    home = gcs.recv("HOME_POSITION", cond=lambda h: h.z > 1.0)
+    assert abs(home.x - 1.1078) < 0.005 and abs(home.y) < 0.005 and abs(home.z - 2.0) < 0.005
+    # relative frame: altitude -3 m from the origin's, 3 m deep
+    assert set_home_int(ml.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, -3.0) == ml.MAV_RESULT_ACCEPTED
+    home = gcs.recv("HOME_POSITION", cond=lambda h: h.z > 2.5)
+    assert abs(home.x - 1.1078) < 0.005 and abs(home.z - 3.0) < 0.005
+    # RTL now goes to the new home's x, y (at the current depth)
+    assert gcs.command(ml.MAV_CMD_NAV_RETURN_TO_LAUNCH).result == ml.MAV_RESULT_ACCEPTED
+    back = gcs.recv("LOCAL_POSITION_NED", 40, cond=lambda m: abs(m.x - home.x) < 0.01
+                    and abs(m.y - home.y) < 0.01)
+    assert abs(back.z - 0.5) < 0.05
+    assert gcs.command(ml.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, 95.0, 0, 0).result == \
+        ml.MAV_RESULT_DENIED
