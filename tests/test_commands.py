@@ -21,6 +21,13 @@ def goto(gcs, x: float, y: float, z: float) -> None:
                                                x, y, z, 0, 0, 0, 0, 0, 0, 0, 0)
 
 
+def gps_origin(gcs):  # noqa: ANN001, ANN201
+    """GPS_GLOBAL_ORIGIN, asked for (it streams only every 10 s)."""
+    gcs.mav.command_long_send(1, 1, ml.MAV_CMD_REQUEST_MESSAGE, 0,
+                              ml.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, 0, 0, 0, 0, 0, 0)
+    return gcs.recv("GPS_GLOBAL_ORIGIN")
+
+
 def watch(gcs, seconds: float, kind: str = "LOCAL_POSITION_NED") -> list:
     """Simulated ``seconds`` of one telemetry message (the stack runs at 4x)."""
     out = []
@@ -108,7 +115,7 @@ def test_set_home_here_and_at_a_position(stack) -> None:
     assert gcs.command(ml.MAV_CMD_DO_SET_HOME, 1).result == ml.MAV_RESULT_ACCEPTED
     home = gcs.recv("HOME_POSITION")
     assert np.allclose([home.x, home.y, home.z], [at.x, at.y, at.z], atol=0.01)
-    origin = gcs.recv("GPS_GLOBAL_ORIGIN")
+    origin = gps_origin(gcs)
     # COMMAND_INT (degE7; COMMAND_LONG's float32 latitude resolves only about 0.2 m here):
     # 1e-5 deg north of the origin, 2 m deep. The WGS-84 meridian radius at 25.65 deg N is
     # a (1 - e^2) / (1 - e^2 sin^2 lat)^1.5 = 6,347,372 m, so 1.108 m north.
@@ -133,3 +140,50 @@ def test_set_home_here_and_at_a_position(stack) -> None:
     assert abs(back.z - 0.5) < 0.05
     assert gcs.command(ml.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, 95.0, 0, 0).result == \
         ml.MAV_RESULT_DENIED
+
+
+def test_a_far_position_velocity_setpoint_is_flown_within_the_limits(stack, figure) -> None:
+    """SET_POSITION_TARGET_LOCAL_NED 4 m away with velocity 0, sent once: it was a step the
+    controller flew at full thrust (1.06 m/s); now a target flown at the reference model's
+    limits (REF_VMAX 0.5 m/s), reached, and held (a single far setpoint does not time out as
+    a stream does)."""
+    s, gcs = stack(speedup=4.0)
+    guided_armed(gcs)
+    start = dive_to(gcs, 0.5)
+    pos_vel = 0b110111000000  # position and velocity valid
+    gcs.mav.set_position_target_local_ned_send(0, 1, 1, ml.MAV_FRAME_LOCAL_NED, pos_vel,
+                                               start.x + 4.0, start.y, 0.5, 0, 0, 0,
+                                               0, 0, 0, 0, 0)
+    fly = watch(gcs, 14.0)
+    top = max(math.hypot(m.vx, m.vy) for m in fly)
+    assert top < 0.52, top
+    done = gcs.recv("LOCAL_POSITION_NED", 30, cond=lambda m: abs(m.x - start.x - 4.0) < 0.01
+                    and abs(m.vx) < 0.005)
+    assert abs(done.z - 0.5) < 0.02
+    figure(f"far GUIDED position+velocity setpoint (4 m): flown at {top:.2f} m/s at most "
+           "(was 1.06 m/s), reached and held")
+
+
+def test_reposition_reads_the_altitude_in_the_command_int_frame(stack) -> None:
+    """DO_REPOSITION as COMMAND_INT: a relative frame's altitude is from the surface (as
+    mission items), MAV_FRAME_GLOBAL's is AMSL (the origin is at 0 m here); it read AMSL in
+    every frame before. An unsupported frame is refused."""
+    s, gcs = stack(speedup=4.0)
+    guided_armed(gcs)
+    origin = gps_origin(gcs)
+
+    def reposition(frame: int, alt: float) -> int:
+        gcs.mav.command_int_send(1, 1, frame, ml.MAV_CMD_DO_REPOSITION, 0, 0, -1, 0, 0,
+                                 float("nan"), origin.latitude, origin.longitude, alt)
+        return gcs.recv("COMMAND_ACK", cond=lambda a: a.command == ml.MAV_CMD_DO_REPOSITION
+                        ).result
+
+    assert reposition(ml.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, -0.8) == ml.MAV_RESULT_ACCEPTED
+    at = gcs.recv("LOCAL_POSITION_NED", 40, cond=lambda m: abs(m.z - 0.8) < 0.01
+                  and abs(m.vz) < 0.005)
+    assert math.hypot(at.x, at.y) < 0.02
+    amsl = origin.altitude * 1e-3 - 0.4
+    assert reposition(ml.MAV_FRAME_GLOBAL_INT, amsl) == ml.MAV_RESULT_ACCEPTED
+    gcs.recv("LOCAL_POSITION_NED", 40, cond=lambda m: abs(m.z - 0.4) < 0.01
+             and abs(m.vz) < 0.005)
+    assert reposition(ml.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT, -1.0) == ml.MAV_RESULT_DENIED

@@ -78,11 +78,16 @@ class Setpoint:
     acc: Vec  # (6,)
     t: float  # vehicle time the setpoint refers to (s)
     stream: bool  # velocity or trajectory: times out
+    near: bool = True  # its position within GUID_TRAJ_TOL of the reference when it came
 
     @property
     def direct(self) -> bool:
-        """Position and velocity both given for x, y, z: a consistent trajectory, tracked as is."""
-        return bool(np.isfinite(self.pos[:3]).all() and np.isfinite(self.vel[:3]).all())
+        """Position and velocity both given for x, y, z, and near the reference: a consistent
+        trajectory, tracked as is. Far, it is a target to go to through the reference model's
+        speed and acceleration limits (as ArduSub flies a far target at its waypoint speed),
+        instead of a step the controller would fly at full thrust."""
+        return bool(self.near and np.isfinite(self.pos[:3]).all()
+                    and np.isfinite(self.vel[:3]).all())
 
 
 class Vehicle:
@@ -128,6 +133,7 @@ class Vehicle:
         self.nav_timeout = p["FS_NAV_TMO"]
         self.esc_timeout = p["FS_ESC_TMO"]
         self.guided_timeout = p["GUID_TIMEOUT"]
+        self.guided_traj_tol = p["GUID_TRAJ_TOL"]
         self.surf_speed = p["SURF_SPEED"]
         self.surf_depth = p["SURF_DEPTH"]
         self.man_gain = p["MAN_GAIN"]
@@ -254,10 +260,14 @@ class Vehicle:
                         t: float | None = None, stream: bool = False) -> None:
         nan6 = np.full(6, np.nan)
         now = self.last_sample.t if self.last_sample is not None else 0.0
-        self.setpoint = Setpoint(np.asarray(pos, dtype=float),
-                                 nan6 if vel is None else np.asarray(vel, dtype=float),
+        pos = np.asarray(pos, dtype=float)
+        here = self.last_sample.eta[:3] if self._need_reset and self.last_sample is not None \
+            else self.refmodel.x[:3]
+        near = not np.isfinite(pos[:3]).all() or \
+            float(np.linalg.norm(pos[:3] - here)) <= self.guided_traj_tol
+        self.setpoint = Setpoint(pos, nan6 if vel is None else np.asarray(vel, dtype=float),
                                  nan6 if acc is None else np.asarray(acc, dtype=float),
-                                 now if t is None else t, stream)
+                                 now if t is None else t, stream and near, near)
         self._traj = None
 
     # -- commands (ArduSub's semantics) -----------------------------------------------------
@@ -563,6 +573,8 @@ class Vehicle:
         target = np.where(np.isfinite(sp.pos), sp.pos, self._target)
         if np.isfinite(sp.pos).any():
             self._target = target
+        if not sp.near:  # a far target: its velocity is where it ends, not how to get there
+            return self.refmodel.step(target, dt)
         v_target = np.where(np.isfinite(sp.vel), sp.vel, np.nan)
         if np.isfinite(v_target).any():
             ref = self.refmodel.step(target, dt, v_target)

@@ -76,6 +76,8 @@ DATA_STREAMS = {
     m.MAV_DATA_STREAM_RC_CHANNELS: ("SERVO_OUTPUT_RAW",),
 }
 AXES = ("x", "y", "z", "phi", "theta", "psi")
+INT32_MAX = 2**31 - 1  # COMMAND_INT x, y: not set
+RELATIVE_FRAMES = (m.MAV_FRAME_GLOBAL_RELATIVE_ALT, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
 MIN_INTERVAL = 0.005  # s: no stream faster than 200 Hz, whatever is asked
 
 
@@ -298,7 +300,7 @@ class MavlinkServer:
             why = v.return_to_launch()
             return (ok, None) if why is None else (denied, f"RTL: {why}")
         if cmd == m.MAV_CMD_DO_REPOSITION:
-            return self._reposition(p)
+            return self._reposition(p, msg)
         if cmd == m.MAV_CMD_MISSION_START:
             return self.missions.start(p[0])
         if cmd == m.MAV_CMD_DO_SET_MISSION_CURRENT:
@@ -330,8 +332,11 @@ class MavlinkServer:
             return m.MAV_RESULT_UNSUPPORTED, None
         return m.MAV_RESULT_UNSUPPORTED, None
 
-    def _reposition(self, p: list[float]) -> tuple[int, str | None]:
-        """DO_REPOSITION: go to lat/lon/alt (GUIDED), NaN = keep that coordinate."""
+    def _reposition(self, p: list[float], msg: Any) -> tuple[int, str | None]:
+        """DO_REPOSITION: go to lat/lon/alt (GUIDED), NaN = keep that coordinate. COMMAND_INT:
+        lat/lon in degE7 (INT32_MAX = keep), the altitude in the message's frame (relative
+        frames from the surface, as mission items; MAV_FRAME_GLOBAL AMSL); COMMAND_LONG:
+        degrees and AMSL."""
         v = self.vehicle
         s = v.last_sample
         if s is None:
@@ -341,17 +346,23 @@ class MavlinkServer:
             if why is not None:
                 return m.MAV_RESULT_DENIED, f"Reposition: {why}"
         lat, lon, alt = p[4], p[5], p[6]
+        relative = False
+        if msg.get_type() == "COMMAND_INT":
+            lat, lon = (math.nan if v == INT32_MAX else v * 1e-7 for v in (lat, lon))
+            if msg.frame in RELATIVE_FRAMES:
+                relative = True
+            elif msg.frame not in (m.MAV_FRAME_GLOBAL, m.MAV_FRAME_GLOBAL_INT):
+                return m.MAV_RESULT_DENIED, f"Reposition: frame {msg.frame} not supported " \
+                    "(global, AMSL or relative)"
         if any(math.isinf(x) for x in (lat, lon, alt, p[3])):
             return m.MAV_RESULT_DENIED, "Reposition: infinite field"
-        if abs(lat) > 1000 or abs(lon) > 1000:  # COMMAND_INT carries degE7
-            lat, lon = lat * 1e-7, lon * 1e-7
         if abs(lat) > 90 or abs(lon) > 180:
             return m.MAV_RESULT_DENIED, f"Reposition: lat/lon {lat:g}/{lon:g} out of range"
         x, y, z = s.eta[0], s.eta[1], s.eta[2]
         if lat == lat and lon == lon:
             x, y, _ = ned_from_geodetic(self.origin, math.radians(lat), math.radians(lon), 0.0)
         if alt == alt:
-            z = self.origin.alt - alt
+            z = -alt if relative else self.origin.alt - alt
         why = self._reachable(x, y, z)
         if why is not None:
             return m.MAV_RESULT_DENIED, f"Reposition: {why}"
@@ -369,8 +380,7 @@ class MavlinkServer:
             lat, lon, alt = p[4], p[5], p[6]
             if msg.get_type() == "COMMAND_INT":
                 lat, lon = lat * 1e-7, lon * 1e-7
-                if msg.frame in (m.MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                                 m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+                if msg.frame in RELATIVE_FRAMES:  # from the surface, as mission items
                     alt += self.origin.alt
             if not (all(math.isfinite(x) for x in (lat, lon, alt)) and abs(lat) <= 90
                     and abs(lon) <= 180):
