@@ -187,3 +187,20 @@ def test_reposition_reads_the_altitude_in_the_command_int_frame(stack) -> None:
     gcs.recv("LOCAL_POSITION_NED", 40, cond=lambda m: abs(m.z - 0.4) < 0.01
              and abs(m.vz) < 0.005)
     assert reposition(ml.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT, -1.0) == ml.MAV_RESULT_DENIED
+
+
+def test_telemetry_ardusub_ground_stations_read(stack) -> None:
+    """SCALED_PRESSURE2 (ArduSub's external depth sensor, where BlueOS and QGC read depth):
+    1013.25 + rho g z / 100 hPa (fresh water, 98.07 hPa per metre; 1062.28 at 0.5 m).
+    NAV_CONTROLLER_OUTPUT toward a GUIDED target 2 m east: bearing 90 deg, distance 2 m."""
+    s, gcs = stack(speedup=4.0)
+    guided_armed(gcs)
+    at = dive_to(gcs, 0.5)
+    sp2 = gcs.recv("SCALED_PRESSURE2")
+    z = gcs.recv("LOCAL_POSITION_NED").z  # next to it (still settling: < 2 mm apart)
+    assert abs(sp2.press_abs - (1013.25 + 1000 * 9.80665 * z / 100)) < 0.2, (sp2.press_abs, z)
+    nco = gcs.recv("NAV_CONTROLLER_OUTPUT")
+    assert nco.wp_dist == 0 and abs(nco.alt_error) < 0.01
+    goto(gcs, at.x, at.y + 2.0, 0.5)
+    nco = gcs.recv("NAV_CONTROLLER_OUTPUT", cond=lambda n: n.wp_dist == 2)
+    assert nco.target_bearing == 90 and abs(nco.nav_roll) < 1 and abs(nco.nav_pitch) < 1

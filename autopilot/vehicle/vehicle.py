@@ -270,6 +270,11 @@ class Vehicle:
                                  now if t is None else t, stream and near, near)
         self._traj = None
 
+    @property
+    def hold_target(self) -> Vec:
+        """The pose the reference model is taking the vehicle to (hold, GUIDED, POSHOLD)."""
+        return self._target.copy()
+
     # -- commands (ArduSub's semantics) -----------------------------------------------------
     def set_home(self, home_ned: Vec | None = None) -> str | None:
         """DO_SET_HOME: ``home_ned`` (x, y, z), or the current position when None."""

@@ -62,16 +62,18 @@ DEFAULT_RATES_HZ = {
     "ESC_TELEMETRY_1_TO_4": 2, "POSITION_TARGET_LOCAL_NED": 4, "NAMED_VALUE_FLOAT": 2,
     "EXTENDED_SYS_STATE": 1, "HOME_POSITION": 0.2, "GPS_GLOBAL_ORIGIN": 0.1,
     "CURRENT_MODE": 0.5,  # and at every mode change (standard modes)
+    "SCALED_PRESSURE2": 2, "NAV_CONTROLLER_OUTPUT": 2,
 }
 # legacy REQUEST_DATA_STREAM groups (ArduPilot's assignment)
 DATA_STREAMS = {
     m.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYS_STATUS", "POSITION_TARGET_LOCAL_NED",
-                                        "BATTERY_STATUS", "SYSTEM_TIME"),
+                                        "BATTERY_STATUS", "SYSTEM_TIME",
+                                        "NAV_CONTROLLER_OUTPUT"),
     m.MAV_DATA_STREAM_POSITION: ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),
     m.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE", "ATTITUDE_QUATERNION"),
     m.MAV_DATA_STREAM_EXTRA2: ("VFR_HUD",),
-    m.MAV_DATA_STREAM_EXTRA3: ("SCALED_PRESSURE", "ESC_TELEMETRY_1_TO_4", "EXTENDED_SYS_STATE",
-                               "NAMED_VALUE_FLOAT"),
+    m.MAV_DATA_STREAM_EXTRA3: ("SCALED_PRESSURE", "SCALED_PRESSURE2", "ESC_TELEMETRY_1_TO_4",
+                               "EXTENDED_SYS_STATE", "NAMED_VALUE_FLOAT"),
     m.MAV_DATA_STREAM_RAW_CONTROLLER: ("SERVO_OUTPUT_RAW", "ACTUATOR_OUTPUT_STATUS"),
     m.MAV_DATA_STREAM_RC_CHANNELS: ("SERVO_OUTPUT_RAW",),
 }
@@ -680,6 +682,23 @@ class MavlinkServer:
         lat, lon, alt = self._global(0.0, 0.0, 0.0)
         return m.MAVLink_gps_global_origin_message(lat, lon, alt, int(self.vehicle_time() * 1e6))
 
+    def _nav_controller_output(self, eta: np.ndarray, ref: Any) -> Any:
+        """What the controller is steering to: the reference's roll, pitch and heading (deg),
+        bearing and horizontal distance to the held or GUIDED target (AUTO: to the reference,
+        which leads the vehicle along the leg), altitude error (m: the reference's altitude
+        minus the vehicle's, as ArduPilot; + = the vehicle is deeper than its reference)."""
+        if ref is None:
+            return m.MAVLink_nav_controller_output_message(0, 0, 0, 0, 0, 0, 0, 0)
+        v = self.vehicle
+        goal = ref.eta[:3] if v.mode == Mode.AUTO else v.hold_target[:3]
+        dx, dy = float(goal[0] - eta[0]), float(goal[1] - eta[1])
+        dist = math.hypot(dx, dy)
+        bearing = math.degrees(math.atan2(dy, dx)) if dist > 1e-3 else math.degrees(eta[5])
+        return m.MAVLink_nav_controller_output_message(
+            math.degrees(ref.eta[3]), math.degrees(ref.eta[4]),
+            int(round(math.degrees(ref.eta[5]))) % 360, int(round(bearing)) % 360,
+            min(int(round(dist)), 65535), float(eta[2] - ref.eta[2]), 0.0, 0.0)
+
     def _build(self, name: str) -> list[Any]:
         v = self.vehicle
         s = v.last_sample
@@ -755,9 +774,13 @@ class MavlinkServer:
             return [m.MAVLink_global_position_int_message(
                 tb, lat, lon, alt, int(round(-eta[2] * 1000)),
                 *(int(round(c * 100)) for c in v_ned), hdg)]
-        if name == "SCALED_PRESSURE":
+        if name in ("SCALED_PRESSURE", "SCALED_PRESSURE2"):
+            # the water column above the vehicle (hPa); SCALED_PRESSURE2 is where ArduSub
+            # reports its external depth sensor, and where BlueOS and QGC read the depth
             press = 1013.25 + WATER_DENSITY * G * max(eta[2], 0.0) / 100.0
-            return [m.MAVLink_scaled_pressure_message(tb, press, 0.0, 1500, 0)]
+            cls = m.MAVLink_scaled_pressure_message if name == "SCALED_PRESSURE" else \
+                m.MAVLink_scaled_pressure2_message
+            return [cls(tb, press, 0.0, 1500, 0)]
         if name == "VFR_HUD":
             speed = float(math.hypot(v_ned[0], v_ned[1]))
             throttle = int(round(100 * float(np.abs(out_t).max()) / tmax))
@@ -771,6 +794,8 @@ class MavlinkServer:
                 tb, m.MAV_FRAME_LOCAL_NED, 0, *map(float, ref.eta[:3]),
                 *map(float, ref.eta_dot[:3]), *map(float, ref.eta_ddot[:3]),
                 float(ref.eta[5]), float(ref.eta_dot[5]))]
+        if name == "NAV_CONTROLLER_OUTPUT":
+            return [self._nav_controller_output(eta, ref)]
         if name == "NAMED_VALUE_FLOAT":
             out = v.last_output
             if out is None:
