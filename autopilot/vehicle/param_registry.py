@@ -224,9 +224,9 @@ _DEFS: list[ParamDef] = [
     _p("GUID_TIMEOUT", 1.0, 0.05, 60.0, "s", "velocity/trajectory setpoint stream lost after this: "
        "hold the pose"),
     # --- current-aware heading (autopilot/core/current_heading.py)
-    _p("GUID_TRAJ_TOL", 0.5, 0.01, 100.0, "m", "a position+velocity setpoint this near the "
-       "reference is a trajectory, tracked as is; farther, a target flown within the "
-       "reference model's limits"),
+    _p("GUID_TRAJ_TOL", 0.5, 0.01, 100.0, "m", "a position setpoint with velocity 0 farther "
+       "than this from the reference is a target flown within the reference model's limits, "
+       "not a step"),
     _p("GUID_CUR_HDG", 0, 0, 1, "-", "where the heading is free, turn surge along the current's "
        "force estimated by the observer (needs ASMC_DOB_W > 0)", {0: "off (the paper)",
                                                                    1: "on"}),

@@ -78,14 +78,16 @@ class Setpoint:
     acc: Vec  # (6,)
     t: float  # vehicle time the setpoint refers to (s)
     stream: bool  # velocity or trajectory: times out
-    near: bool = True  # its position within GUID_TRAJ_TOL of the reference when it came
+    near: bool = True  # a trajectory sample (see ``direct``), not a far place to stop at
 
     @property
     def direct(self) -> bool:
-        """Position and velocity both given for x, y, z, and near the reference: a consistent
-        trajectory, tracked as is. Far, it is a target to go to through the reference model's
+        """Position and velocity both given for x, y, z: a trajectory sample, tracked as is
+        (a stream that starts away from the vehicle is flown from there, as the paper's
+        reaching phase). Except a position farther than GUID_TRAJ_TOL from the reference with
+        velocity 0: that is a place to go to and stop, flown through the reference model's
         speed and acceleration limits (as ArduSub flies a far target at its waypoint speed),
-        instead of a step the controller would fly at full thrust."""
+        not a step the controller would fly at full thrust."""
         return bool(self.near and np.isfinite(self.pos[:3]).all()
                     and np.isfinite(self.vel[:3]).all())
 
@@ -263,7 +265,9 @@ class Vehicle:
         pos = np.asarray(pos, dtype=float)
         here = self.last_sample.eta[:3] if self._need_reset and self.last_sample is not None \
             else self.refmodel.x[:3]
-        near = not np.isfinite(pos[:3]).all() or \
+        v3 = np.full(3, np.nan) if vel is None else np.asarray(vel, dtype=float)[:3]
+        near = not np.isfinite(pos[:3]).all() or not np.isfinite(v3).all() or \
+            float(np.abs(v3).max()) > 1e-3 or \
             float(np.linalg.norm(pos[:3] - here)) <= self.guided_traj_tol
         self.setpoint = Setpoint(pos, nan6 if vel is None else np.asarray(vel, dtype=float),
                                  nan6 if acc is None else np.asarray(acc, dtype=float),
