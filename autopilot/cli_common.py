@@ -190,6 +190,10 @@ def stop_during_start_up(prog: str) -> Callable[[Callable[P, int]], Callable[P, 
                     close()
                 print(f"{prog}: stopped by {stop.name} during start-up", flush=True)
                 return stop.exit_code
+            except SystemExit:  # a one-line error (fail) during start-up: close what is open
+                for close in reversed(_STOP.opened):
+                    close()
+                raise
 
         return run
 

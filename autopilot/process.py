@@ -14,6 +14,7 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -43,6 +44,7 @@ from autopilot.links.mavlink.endpoints import DEFAULT_URLS, EndpointError, Endpo
 from autopilot.links.mavlink.params import ParamService, default_user_file
 from autopilot.links.mavlink.server import MavlinkServer
 from autopilot.links.mission_file import MissionStore, default_store_file
+from autopilot.links.onboard_logs import OnboardLogs
 from autopilot.links.parm_file import ParamFileError
 from autopilot.links.run_marker import RunMarker
 from autopilot.links.systemd_notify import SystemdNotifier
@@ -182,6 +184,30 @@ class AutopilotProcess:
             self.node.send_errors = 0
 
 
+class _Tee:
+    """Several log writers as one: the file asked for by flag and the run's onboard log."""
+
+    def __init__(self, sinks: list[Any]) -> None:
+        self.sinks = sinks
+
+    def write(self, data: bytes) -> None:
+        for s in self.sinks:
+            s.write(data)
+
+    def write_row(self, row: list[float]) -> None:
+        for s in self.sinks:
+            s.write_row(row)
+
+    def close(self) -> None:
+        for s in self.sinks:
+            s.close()
+
+
+def _tee(*writers: Any) -> Any:
+    sinks = [w for w in writers if w is not None]
+    return None if not sinks else sinks[0] if len(sinks) == 1 else _Tee(sinks)
+
+
 def build_parser() -> ArgumentParser:
     ap = ArgumentParser(prog=PROG, description="The VTec U-IV autopilot: ANTSMC and thruster "
                         "mixer on DroneCAN.")
@@ -203,6 +229,10 @@ def build_parser() -> ArgumentParser:
                     "exempt from it: a cable or a link you trust; repeatable")
     ap.add_argument("--no-mavlink", action="store_true", help="no MAVLink endpoints at all")
     ap.add_argument("--tlog", metavar="FILE", help="record all MAVLink traffic (.tlog)")
+    ap.add_argument("--onboard-logs", metavar="DIR",
+                    help="record each run (run-NNNN.tlog and .csv, the last 20 runs kept) in "
+                    "DIR and serve them to ground stations (MAVLink log download); 'none' or "
+                    "absent: off")
     ap.add_argument("--param-file", metavar="FILE",
                     help="user parameter file: loaded over --params, written by PARAM_SET and "
                     "PREFLIGHT_STORAGE (default ~/.local/state/uuv-autopilot/params.parm; "
@@ -223,6 +253,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         params = params_from_args(args)
     except (ParamError, ParamFileError) as exc:
         fail(PROG, str(exc))
+    onboard = None
+    run_tlog = run_csv = None
+    if args.onboard_logs and args.onboard_logs != "none":
+        try:
+            onboard = OnboardLogs(Path(args.onboard_logs))
+            run_tlog, run_csv = onboard.start_run()
+        except OSError as exc:
+            fail(PROG, str(exc))
     bus, listeners = open_can(PROG, args)
     user_file = None if args.param_file == "none" else Path(args.param_file) \
         if args.param_file else default_user_file()
@@ -260,7 +298,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     server = None
     if not args.no_mavlink:
         try:
-            tlog = TlogWriter(args.tlog) if args.tlog else None
+            tlog: Any = _tee(TlogWriter(args.tlog) if args.tlog else None,
+                             TlogWriter(str(run_tlog)) if run_tlog else None)
             urls = list(args.mavlink or DEFAULT_URLS)
             secure = frozenset(range(len(urls), len(urls) + len(args.mavlink_secure or [])))
             endpoints = Endpoints(urls + list(args.mavlink_secure or []),
@@ -269,13 +308,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             fail(PROG, str(exc))
         server = MavlinkServer(endpoints, vehicle, service, lambda: proc.escs, store,
                                say=lambda m: print(f"{PROG}: {m}", flush=True), secure=secure,
-                               signing_file=state_dir / "signing.json" if state_dir else None)
+                               signing_file=state_dir / "signing.json" if state_dir else None,
+                               onboard_logs=onboard)
         if why_started != "started":
             server.boot_texts.append(why_started)  # to every ground station that connects
     node = CanNode(bus, {int(params["CAN_NODE_AP"])}, fd=args.can_fd, listeners=listeners)
     if args.arm_on_start:
         vehicle.arm_on_first_sample = True
-    log = CsvLogWriter(args.log) if args.log else None
+    try:
+        log: Any = _tee(CsvLogWriter(args.log) if args.log else None,
+                        CsvLogWriter(str(run_csv)) if run_csv else None)
+    except OSError as exc:
+        fail(PROG, f"cannot write the log: {exc}")
     proc = AutopilotProcess(params, node, vehicle, log,
                             say=lambda m: print(f"{PROG}: {m}", flush=True), mavlink=server)
 

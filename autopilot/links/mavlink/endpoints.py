@@ -133,6 +133,7 @@ class Endpoints:
                  tlog: TlogWriter | None = None) -> None:
         self.urls = urls
         self.conns: list[Any] = []
+        self.tlog = tlog
         for url in urls:
             try:
                 c = mavutil.mavlink_connection(url, source_system=sysid,
@@ -145,7 +146,6 @@ class Endpoints:
         self.links = [_Link(c, u) for c, u in zip(self.conns, urls, strict=True)]
         self._cap = _Capture()
         self.mav = mavlink.MAVLink(self._cap, srcSystem=sysid, srcComponent=compid)
-        self.tlog = tlog
 
     def set_sysid(self, sysid: int) -> None:
         self.mav.srcSystem = sysid

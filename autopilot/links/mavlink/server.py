@@ -23,12 +23,14 @@ from autopilot.core.model import J, rotation_matrix
 from autopilot.links.mavlink.endpoints import Endpoints
 from autopilot.links.mavlink.endpoints import Origin as Sender
 from autopilot.links.mavlink.endpoints import mavlink as m
+from autopilot.links.mavlink.log_transfer import LogTransfer
 from autopilot.links.mavlink.mission_protocol import MissionProtocol
 from autopilot.links.mavlink.params import ParamService, decode_id
 from autopilot.links.mavlink.signing import Signing
 from autopilot.links.mavlink.standard_modes import BY_STANDARD, available_modes, current_mode
 from autopilot.links.mavlink.standard_modes import monitor as modes_monitor
 from autopilot.links.mission_file import MissionStore
+from autopilot.links.onboard_logs import OnboardLogs
 from autopilot.vehicle.modes import (
     CLOSED_LOOP,
     Mode,
@@ -87,7 +89,8 @@ class MavlinkServer:
     def __init__(self, endpoints: Endpoints, vehicle: Vehicle, params: ParamService,
                  esc_status: Callable[[], dict[int, Any]], store: MissionStore | None = None,
                  say: Callable[[str], None] = print, secure: frozenset[int] = frozenset(),
-                 signing_file: Path | None = None) -> None:
+                 signing_file: Path | None = None, onboard_logs: OnboardLogs | None = None
+                 ) -> None:
         """``secure``: indexes of the endpoints that may set up signing."""
         self.ep = endpoints
         self.vehicle = vehicle
@@ -132,6 +135,8 @@ class MavlinkServer:
         self._handlers.update(self.missions.handlers)
         self.signing = Signing(endpoints, set(secure), signing_file, self.statustext, say)
         self._handlers["SETUP_SIGNING"] = self.signing.on_setup_signing
+        self.logs = LogTransfer(endpoints, onboard_logs, lambda: self.sysid, self.statustext)
+        self._handlers.update(self.logs.handlers)
 
     @property
     def origin(self) -> Origin:
@@ -637,6 +642,7 @@ class MavlinkServer:
                     self.ep.broadcast(msg)
         self.missions.service(wall)
         self.signing.service(wall)
+        self.logs.service()
         if wall >= self._param_next:
             for name in self.params.next_batch():
                 self.ep.broadcast(self.params.value_msg(name))
