@@ -129,3 +129,54 @@ def test_stack_alt_hold_and_poshold_follow_manual_control(stack, figure) -> None
     assert 1.5 < along < 3.2 and abs(fwd.z - down.z) < 0.05, (along, fwd.z, down.z)
     figure(f"pilot sticks over MAVLink: ALT_HOLD 5 s full down stick {down.z - at.z:.2f} m "
            f"deeper; POSHOLD 5 s full forward stick {along:.2f} m along the heading")
+
+
+def test_rc_override_channels_map_and_refusals() -> None:
+    from autopilot.links.mavlink.rc_input import RcInput
+
+    rc = RcInput()
+    # ArduSub's map: 3 throttle (up above 1500), 4 yaw, 5 forward, 6 lateral; 400 us = full
+    assert rc.override([1500, 1500, 1100, 1700, 1900, 1300] + [0xFFFF] * 12) is None
+    assert rc.axes() == (1.0, -0.5, 1.0, 0.5)  # full forward, half left, full down, half right
+    # UINT16_MAX leaves a channel as it is; 0 releases it (neutral: no radio behind it)
+    assert rc.override([0xFFFF, 0xFFFF, 0, 0xFFFF, 0xFFFF, 0xFFFF] + [0xFFFF] * 12) is None
+    assert rc.axes() == (1.0, -0.5, 0.0, 0.5)
+    # a value that is no pulse width: the whole message is refused, nothing changes
+    why = rc.override([1500, 1500, 1500, 1500, 5000, 1500] + [0xFFFF] * 12)
+    assert why is not None and "channel 5 value 5000" in why
+    assert rc.axes() == (1.0, -0.5, 0.0, 0.5)
+    # MANUAL_CONTROL is mirrored onto the same channels (RC_CHANNELS shows it)
+    rc.from_manual(0.0, 0.25, -1.0, 0.0)
+    assert rc.report()[2:6] == [1900, 1500, 1500, 1600] and rc.report()[11:] == [0xFFFF] * 7
+
+
+def test_stack_rc_channels_override_drives_alt_hold(stack, figure) -> None:
+    """ALT_HOLD from RC_CHANNELS_OVERRIDE (the way ArduSub scripts and mavros drive a sub):
+    throttle 1100 us (full down) for 4 s sinks 2 m (0.5 m/s; the ramp in and the stop after
+    are the same 0.42 m, so they cancel, as in the MANUAL_CONTROL test above); RC_CHANNELS
+    reports the channels; a channel value of 5000 us is refused with a STATUSTEXT."""
+    s, gcs = stack(speedup=2.0)
+    guided_armed(gcs)
+    at = dive_to(gcs, 0.5)
+    assert gcs.command(ml.MAV_CMD_DO_SET_MODE, 1, int(Mode.ALT_HOLD), 0).result == 0
+    hold = [0xFFFF] * 18
+    down = [1500, 1500, 1100, 1500, 1500, 1500] + [0xFFFF] * 12
+    rc = None
+    end = time.monotonic() + 2.0  # 4 s simulated
+    while time.monotonic() < end:
+        gcs.mav.rc_channels_override_send(1, 1, *down)
+        m = gcs.c.recv_match(type=["LOCAL_POSITION_NED", "RC_CHANNELS"], blocking=True,
+                             timeout=0.05)
+        if m is not None and m.get_type() == "RC_CHANNELS":
+            rc = m
+    assert rc is not None
+    assert rc.chan3_raw == 1100 and rc.chan5_raw == 1500 and rc.chan12_raw == 0xFFFF
+    end = time.monotonic() + 1.5
+    while time.monotonic() < end:
+        gcs.mav.rc_channels_override_send(1, 1, *(down[:2] + [1500] + down[3:]))
+        gcs.c.recv_match(type="LOCAL_POSITION_NED", blocking=True, timeout=0.05)
+    sunk = gcs.recv("LOCAL_POSITION_NED").z - at.z
+    assert 1.8 < sunk < 2.25, sunk  # + up to one 50 ms pass of the loop at 2x
+    gcs.mav.rc_channels_override_send(1, 1, *([1500] * 4 + [5000] + hold[5:]))
+    gcs.wait_text("RC_CHANNELS_OVERRIDE refused: channel 5 value 5000 us")
+    figure(f"RC_CHANNELS_OVERRIDE in ALT_HOLD: 4 s of throttle 1100 us sank {sunk:.2f} m")

@@ -26,6 +26,7 @@ from autopilot.links.mavlink.endpoints import mavlink as m
 from autopilot.links.mavlink.log_transfer import LogTransfer
 from autopilot.links.mavlink.mission_protocol import MissionProtocol
 from autopilot.links.mavlink.params import ParamService, decode_id
+from autopilot.links.mavlink.rc_input import RcInput
 from autopilot.links.mavlink.signing import Signing
 from autopilot.links.mavlink.standard_modes import BY_STANDARD, available_modes, current_mode
 from autopilot.links.mavlink.standard_modes import monitor as modes_monitor
@@ -64,7 +65,7 @@ DEFAULT_RATES_HZ = {
     "ESC_TELEMETRY_1_TO_4": 2, "POSITION_TARGET_LOCAL_NED": 4, "NAMED_VALUE_FLOAT": 2,
     "EXTENDED_SYS_STATE": 1, "HOME_POSITION": 0.2, "GPS_GLOBAL_ORIGIN": 0.1,
     "CURRENT_MODE": 0.5,  # and at every mode change (standard modes)
-    "SCALED_PRESSURE2": 2, "NAV_CONTROLLER_OUTPUT": 2,
+    "SCALED_PRESSURE2": 2, "NAV_CONTROLLER_OUTPUT": 2, "RC_CHANNELS": 2,
 }
 # legacy REQUEST_DATA_STREAM groups (ArduPilot's assignment)
 DATA_STREAMS = {
@@ -77,7 +78,7 @@ DATA_STREAMS = {
     m.MAV_DATA_STREAM_EXTRA3: ("SCALED_PRESSURE", "SCALED_PRESSURE2", "ESC_TELEMETRY_1_TO_4",
                                "EXTENDED_SYS_STATE", "NAMED_VALUE_FLOAT"),
     m.MAV_DATA_STREAM_RAW_CONTROLLER: ("SERVO_OUTPUT_RAW", "ACTUATOR_OUTPUT_STATUS"),
-    m.MAV_DATA_STREAM_RC_CHANNELS: ("SERVO_OUTPUT_RAW",),
+    m.MAV_DATA_STREAM_RC_CHANNELS: ("SERVO_OUTPUT_RAW", "RC_CHANNELS"),
 }
 AXES = ("x", "y", "z", "phi", "theta", "psi")
 INT32_MAX = 2**31 - 1  # COMMAND_INT x, y: not set
@@ -104,6 +105,7 @@ class MavlinkServer:
         self._next_heartbeat = 0.0
         self._param_next = 0.0
         self.reboot_requested = False
+        self.rc = RcInput()
         self.intended_mode: Mode | None = None  # last mode a ground station asked for
         self._mode_sent: Mode | None = None  # for CURRENT_MODE at every change
         self.gcs_heartbeat_wall: float | None = None
@@ -129,6 +131,7 @@ class MavlinkServer:
             "SET_POSITION_TARGET_GLOBAL_INT": self._on_position_target_global,
             "SET_ATTITUDE_TARGET": self._on_attitude_target,
             "MANUAL_CONTROL": self._on_manual_control,
+            "RC_CHANNELS_OVERRIDE": self._on_rc_override,
             "SET_GPS_GLOBAL_ORIGIN": self._on_set_gps_global_origin,
         }
         self.missions = MissionProtocol(endpoints, vehicle, store, self.statustext)
@@ -618,6 +621,17 @@ class MavlinkServer:
         z = (500.0 - msg.z) / 500.0
         self.vehicle.pilot_input(msg.x / 1000.0, msg.y / 1000.0, z, msg.r / 1000.0,
                                  time.monotonic())
+        self.rc.from_manual(msg.x / 1000.0, msg.y / 1000.0, z, msg.r / 1000.0)
+
+    def _on_rc_override(self, msg: Any, sender: Sender) -> None:
+        """RC_CHANNELS_OVERRIDE as pilot input (ArduSub's channel map, ``rc_input.py``)."""
+        if msg.target_system not in (0, self.sysid):
+            return
+        raw = [getattr(msg, f"chan{i}_raw") for i in range(1, 19)]
+        why = self.rc.override(raw)
+        if why is not None:
+            raise ValueError(why)  # refused with the reason, at most once a second
+        self.vehicle.pilot_input(*self.rc.axes(), time.monotonic())
 
     # -- outgoing ---------------------------------------------------------------------------
     def service(self, wall: float) -> None:
@@ -720,6 +734,9 @@ class MavlinkServer:
             volt, amps = self._battery()
             return [m.MAVLink_sys_status_message(present, present, health, 0, volt, amps, -1,
                                                  0, 0, 0, 0, 0, 0)]
+        if name == "RC_CHANNELS":
+            return [m.MAVLink_rc_channels_message(tb, len(self.rc.channels), *self.rc.report(),
+                                                  255)]
         if name == "CURRENT_MODE":
             return [current_mode(v.mode, self.intended_mode)]
         if name == "SYSTEM_TIME":
