@@ -174,17 +174,22 @@ def test_vehicle_answers_at_once_after_a_garbage_burst(stack, figure, source, si
            f"{drops} dropped by the kernel (receive buffer full): {describe(times)}; "
            f"vehicle's count {counts.split(': ', 2)[2]}")
     assert max(t for t, _ in times.values()) <= ANSWER_S, times
-    if rate is not None:
-        # paced as in the report, the vehicle keeps up: the socket never overflows and every
+    if rate == 2000.0:
+        # paced as in the report (about 10 datagrams per pass of the autopilot's loop, the
+        # socket holds some 200), the vehicle keeps up: the socket never overflows and every
         # command is answered at its first sending
         assert drops == 0 and all(n == 1 for _, n in times.values()), (drops, times)
+    elif rate is not None:
+        # at 10x that rate it keeps up on average, but a scheduling stall of the shared host
+        # of about 10 ms fills the socket (seen once: 12 of 60,000 dropped); under 1 %
+        assert drops < 0.01 * size, (drops, times)
     # the vehicle saw the garbage and counted it: every bit-flipped copy of a valid frame
     # (a third of the burst; a flip in the magic byte or the length makes it something else,
     # 2 of 12+ bytes) fails its CRC; nearly every byte received is dropped
     got = parse_counts(counts)
     assert got["frames"] < 200 and got["dropped"] > 0.9 * got["bytes"]
     if rate is not None:
-        assert got["bad CRC"] >= 0.5 * size / 3, got
+        assert got["bad CRC"] >= 0.5 * (size - drops) / 3, got
 
 
 def test_default_udpout_endpoint_answers_after_a_burst_from_the_gcs(stack, figure) -> None:
