@@ -176,9 +176,8 @@ class UdpMulticastIO:
                 return data[8:12]  # struct in_pktinfo: ifindex, local address, destination
         return None
 
-    def _recv_raw(self) -> bytes:
-        if not self.check_destination:
-            return self.sock.recv(4096)
+    def _recv_checked(self) -> bytes:
+        """The next datagram of our group (the destination check, where the kernel cannot)."""
         while True:
             raw, anc, _, _ = self.sock.recvmsg(4096, self._anc)
             dest = self._dest_of(anc)
@@ -189,7 +188,8 @@ class UdpMulticastIO:
     def recv(self, timeout: float | None) -> Frame | None:
         while True:
             try:
-                raw = self._recv_raw()
+                # the plain recv on the hot path; the checked one only where the kernel cannot
+                raw = self._recv_checked() if self.check_destination else self.sock.recv(4096)
             except BlockingIOError:
                 if timeout is not None and timeout <= 0:
                     return None

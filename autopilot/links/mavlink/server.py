@@ -358,7 +358,7 @@ class MavlinkServer:
         lat, lon, alt = p[4], p[5], p[6]
         relative = False
         if msg.get_type() == "COMMAND_INT":
-            lat, lon = (math.nan if v == INT32_MAX else v * 1e-7 for v in (lat, lon))
+            lat, lon = (math.nan if c == INT32_MAX else c * 1e-7 for c in (lat, lon))
             if msg.frame in RELATIVE_FRAMES:
                 relative = True
             elif msg.frame not in (m.MAV_FRAME_GLOBAL, m.MAV_FRAME_GLOBAL_INT):
