@@ -36,7 +36,7 @@ from autopilot.core.reference import TRAJECTORIES
 from autopilot.core.thrust_curve import command_from_thrust, thrust_from_command
 from autopilot.links.can_node import CanNode, Received
 from autopilot.links.can_sensors import CanSensorDecoder
-from autopilot.links.csv_log import NAN3, NAN6, CsvLogWriter
+from autopilot.links.csv_log import NAN3, NAN6, NAN9, SD_COLUMNS, CsvLogWriter
 from autopilot.links.dronecan.messages import (
     ACTUATOR_MAX,
     CMD_UNITLESS,
@@ -96,6 +96,7 @@ class AutopilotProcess:
         self.dvl_address = ("127.0.0.1", int(params["DVL_PORT"]))
         self.dvl_offset: float | None = None  # DVL clock - ours (s); None: measured
         self._nav_said: int | None = None
+        self._dvl_said = (0, 0)  # (connects, drops) of the DVL's link last said
         self.sensors = CanSensorDecoder(params["BARO_P_ATM"], params["BARO_RHO"],
                                         params["MDL_WEIGHT"] / params["MDL_MASS"])
 
@@ -173,7 +174,10 @@ class AutopilotProcess:
             ref, k1, s = NAN6, NAN6, NAN6
         else:
             ref, k1, s = out.ref.eta.tolist(), out.K1.tolist(), out.s.tolist()
-        self.log.write_row([t, *eta.tolist(), *nu.tolist(), *ref, *applied, *k1, *s, *NAN3])
+        nav = self.navigator  # the estimate's standard deviations (NaN on the INS solution)
+        sd = NAN9 if nav is None or not nav.aligned else [nav.est.sd()[c] for c in SD_COLUMNS]
+        self.log.write_row([t, *eta.tolist(), *nu.tolist(), *ref, *applied, *k1, *s, *NAN3,
+                            *sd])
 
     def send_accessories(self) -> None:
         """The accessories' outputs as actuator.ArrayCommand (15 actuators per message)."""
@@ -231,11 +235,28 @@ class AutopilotProcess:
                 self.node.publish(RawCommand((0,) * 6), self.node_id)
                 self.commands_sent += 1
 
+    def _dvl_link_events(self) -> list[str]:
+        """The DVL's TCP link going and coming back, each said once."""
+        d = self.dvl
+        if d is None:
+            return []
+        out = []
+        connects, drops = self._dvl_said
+        if d.drops > drops:
+            out.append(f"DVL link lost ({d.last_error}): reconnecting")
+            drops = d.drops
+        if d.connects > connects and d.connected:
+            out.append(f"DVL connected at {d.host}:{d.port}")
+            connects = d.connects
+        self._dvl_said = (connects, drops)
+        return out
+
     def _report(self, wall: float) -> None:
         self.nav_source_changed()
         events = self.vehicle.take_events()
         if self.navigator is not None:
             events += self.navigator.take_events()
+        events += self._dvl_link_events()
         for event in events:
             self.say(event)
             if self.mavlink is not None:
@@ -294,7 +315,8 @@ def build_parser() -> ArgumentParser:
                     help="reference flown once armed (default hold: the pose at arming)")
     ap.add_argument("--arm-on-start", action="store_true",
                     help="test aid: arm at the first navigation sample (no ground station)")
-    ap.add_argument("--log", metavar="CSV", help="controller-side run log (CSV schema of uuv-sim)")
+    ap.add_argument("--log", metavar="CSV", help="controller-side run log (CSV schema of uuv-sim, "
+                    "plus the estimate's standard deviations sd_x ... sd_w)")
     ap.add_argument("--can-log", metavar="FILE", help="record every CAN frame (python-can format)")
     ap.add_argument("--dvl", metavar="HOST:PORT", help="the DVL's JSON API with NAV_SOURCE 1 "
                     "(default 127.0.0.1:DVL_PORT; a real A50 is at its own address)")
@@ -396,8 +418,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.arm_on_start:
         vehicle.arm_on_first_sample = True
     try:
-        log: Any = _tee(CsvLogWriter(args.log) if args.log else None,
-                        CsvLogWriter(str(run_csv)) if run_csv else None)
+        log: Any = _tee(CsvLogWriter(args.log, with_sd=True) if args.log else None,
+                        CsvLogWriter(str(run_csv), with_sd=True) if run_csv else None)
     except OSError as exc:
         fail(PROG, f"cannot write the log: {exc}")
     proc = AutopilotProcess(params, node, vehicle, log,

@@ -1,4 +1,5 @@
-"""The paper's Figs. 2-7 from a run log (column name -> array, the CSV schema)."""
+"""The paper's Figs. 2-7 from a run log (column name -> array, the CSV schema), and the
+onboard estimator's error against the truth with its 2-sigma band."""
 
 from __future__ import annotations
 
@@ -14,6 +15,8 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from autopilot.core.model import VehicleModel  # noqa: E402
+from sitl.estimation_metrics import AXES as EST_AXES  # noqa: E402
+from sitl.estimation_metrics import EstimationMetrics  # noqa: E402
 from sitl.metrics import disturbance_history  # noqa: E402
 
 AX = ("x", "y", "z", "phi", "theta", "psi")
@@ -125,3 +128,36 @@ def write_figures(log: Log, outdir: str | os.PathLike[str], model: VehicleModel,
         plt.close(fig)
         paths.append(path)
     return paths
+
+
+def estimation_figure(m: EstimationMetrics) -> Figure:
+    """Estimate - truth per axis with the estimate's +-2 sd band (shaded): a consistent filter
+    keeps about 95 % of the error inside."""
+    fig, axes = plt.subplots(3, 3, figsize=(12, 8), sharex=True)
+    for ax, a in zip(axes.T.flat, EST_AXES, strict=True):
+        k = 180.0 / np.pi if a in ("phi", "theta", "psi") else 1.0
+        unit = "deg" if k != 1.0 else "m/s" if a in "uvw" else "m"
+        band = 2.0 * m.sd[a] * k
+        ax.fill_between(m.t, -band, band, color="tab:blue", alpha=0.2, lw=0, label="±2σ")
+        ax.plot(m.t, m.error[a] * k, "k-", lw=0.7, label="estimate - truth")
+        ax.set_ylabel(f"{a} [{unit}]")
+        ax.set_title(f"RMSE {m.rmse[a] * k:.3g} {unit}, {100 * m.within_2sd[a]:.0f} % in ±2σ",
+                     fontsize=9)
+        ax.grid(True, alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    axes[0, 0].legend(loc="upper left", fontsize=8)
+    fig.suptitle(f"onboard estimator: error against the truth (drift {m.drift:.3f} m over "
+                 f"{m.distance:.1f} m, {100 * m.drift_fraction:.2f} %)")
+    fig.tight_layout()
+    return fig
+
+
+def write_estimation_figure(m: EstimationMetrics, outdir: str | os.PathLike[str]) -> Path:
+    out = Path(outdir)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "estimation_error.png"
+    fig = estimation_figure(m)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -2,7 +2,10 @@
 
 Several logs of one run (``uuv-stack --log-dir``: the SITL's ``sitl.csv`` and the autopilot's
 ``autopilot.csv``) are joined on t, each supplying the columns it knows. ``--metrics`` prints
-the metrics table of ``uuv-sim`` for the (joined) log.
+the metrics table of ``uuv-sim`` for the (joined) log. Given a SITL log (the truth) and an
+autopilot log flown on its onboard estimator (NAV_SOURCE 1, 2: the estimate with its standard
+deviations), it also draws the estimation error with its 2-sigma band and, with
+``--metrics``, prints the estimation error table and the drift per distance travelled.
 """
 
 from __future__ import annotations
@@ -16,7 +19,8 @@ from autopilot.cli_common import ArgumentParser, fail
 from autopilot.links.csv_log import CsvLogError, merge_logs, read_csv
 from autopilot.links.parm_file import ParamFileError, load_parm_files
 from autopilot.vehicle import config
-from sitl.figures import write_figures
+from sitl.estimation_metrics import estimation_metrics, format_estimation, has_estimate
+from sitl.figures import write_estimation_figure, write_figures
 from sitl.metrics import compute_metrics
 from sitl.sim_cli import format_metrics
 
@@ -51,6 +55,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         except (OSError, UnicodeDecodeError) as exc:
             fail(PROG, f"{path}: cannot read log ({exc})")
     log = logs[0] if len(logs) == 1 else merge_logs(logs)
+    est = [g for g in logs if has_estimate(g)]
+    truth = [g for g in logs if "sd_x" not in g]
+    nav = estimation_metrics(truth[0], est[0]) if est and truth else None
     if args.armed and "x_d" in log:
         active = np.isfinite(log["x_d"])
         log = {k: v[active] for k, v in log.items()}
@@ -69,10 +76,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         m = compute_metrics(model, log["t"], cols["eta"], cols["eta_d"], cols["thrust"],
                             saturated, cols["s"], np.nan_to_num(cols["vc"]))
         print(format_metrics(m, f"{' + '.join(args.logs)} ({log['t'].size} rows)"))
+        if nav is not None:
+            print(format_estimation(nav))
     if not args.no_figures:
 
         try:
             paths = write_figures(log, args.out, model, params["THR_MAX"])
+            if nav is not None:
+                paths.append(write_estimation_figure(nav, args.out))
         except OSError as exc:
             fail(PROG, f"cannot write figures: {exc.filename}: {exc.strerror}", code=1)
         for p in paths:

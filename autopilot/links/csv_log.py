@@ -3,6 +3,11 @@
 Row k: state (eta, nu) at t_k, reference at t_k, thrusts applied over [t_k, t_k + dt) (after
 saturation), K1 and s computed at t_k, current velocity in NED applied over that step.
 Full float precision (repr), SI units, radians.
+
+The autopilot's log, when it flies on its onboard estimator (NAV_SOURCE 1, 2), has the state
+it controlled on (the estimate) in the contract columns and appends the estimate's standard
+deviations ``SD_COLUMNS`` (NED position, zyx Euler angles, body velocities); ``read_csv``
+returns them when present. The SITL's log keeps the truth in the same contract columns.
 """
 
 from __future__ import annotations
@@ -28,6 +33,9 @@ COLUMNS: tuple[str, ...] = (
     "vc_n", "vc_e", "vc_d",
 )
 HEADER = ",".join(COLUMNS)
+SD_COLUMNS: tuple[str, ...] = ("sd_x", "sd_y", "sd_z", "sd_phi", "sd_theta", "sd_psi",
+                               "sd_u", "sd_v", "sd_w")
+SD_HEADER = HEADER + "," + ",".join(SD_COLUMNS)
 Arr = NDArray[np.floating[Any]]
 
 
@@ -56,11 +64,12 @@ def write_csv(path: str | os.PathLike[str], rows: Arr) -> None:
 class CsvLogWriter:
     """Streaming writer for long runs (the processes): one row per control step."""
 
-    def __init__(self, path: str | os.PathLike[str]) -> None:
+    def __init__(self, path: str | os.PathLike[str], with_sd: bool = False) -> None:
         p = Path(path)
         p.parent.mkdir(parents=True, exist_ok=True)
+        self.with_sd = with_sd  # rows carry the SD_COLUMNS after the contract's
         self._fh = open(p, "w", encoding="ascii", newline="\n")  # noqa: SIM115
-        self._fh.write(HEADER + "\n")
+        self._fh.write((SD_HEADER if with_sd else HEADER) + "\n")
 
     def write_row(self, row: list[float]) -> None:
         self._fh.write(",".join(map(repr, row)) + "\n")
@@ -77,6 +86,7 @@ class CsvLogWriter:
 
 NAN6 = [float("nan")] * 6
 NAN3 = [float("nan")] * 3
+NAN9 = [float("nan")] * 9
 
 
 def merge_logs(logs: list[Mapping[str, Arr]]) -> dict[str, Arr]:
@@ -104,19 +114,21 @@ def merge_logs(logs: list[Mapping[str, Arr]]) -> dict[str, Arr]:
 
 
 def read_csv(path: str | os.PathLike[str]) -> Mapping[str, Arr]:
-    """Read a log back as a column name -> array mapping; reject a wrong header."""
+    """Read a log back as a column name -> array mapping (with the SD_COLUMNS when the log
+    has them); reject a wrong header."""
     with open(path, encoding="ascii") as fh:
         header = fh.readline().strip()
-        if header != HEADER:
+        if header not in (HEADER, SD_HEADER):
             raise CsvLogError(f"{path}: not a uuv-sim log (unexpected header)")
         body = fh.read()
+    names = COLUMNS if header == HEADER else COLUMNS + SD_COLUMNS
     if not body.strip():
         raise CsvLogError(f"{path}: the log has no rows")
     try:
         data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2)
     except ValueError as exc:
         raise CsvLogError(f"{path}: malformed row ({exc})") from None
-    if data.shape[1] != len(COLUMNS):
+    if data.shape[1] != len(names):
         raise CsvLogError(
-            f"{path}: malformed row (expected {len(COLUMNS)} columns, got {data.shape[1]})")
-    return {name: data[:, i] for i, name in enumerate(COLUMNS)}
+            f"{path}: malformed row (expected {len(names)} columns, got {data.shape[1]})")
+    return {name: data[:, i] for i, name in enumerate(names)}

@@ -135,12 +135,13 @@ def parse_velocity(line: bytes | str, time_map: DvlTimeMap, t_arrival: float,
 class DvlA50Client:
     def __init__(self, host: str, port: int, clock: Callable[[], float] = time.time,
                  offset: float | None = None, retry: float = 0.5,
-                 connect_timeout: float = 2.0) -> None:
+                 connect_timeout: float = 2.0, silence_timeout: float = 5.0) -> None:
         self.host, self.port = host, port
         self.clock = clock
         self.time_map = DvlTimeMap(offset)
         self.retry = retry
         self.connect_timeout = connect_timeout
+        self.silence_timeout = silence_timeout  # s without a byte: reconnect
         self.connected = False
         self.connects = 0
         self.drops = 0
@@ -231,14 +232,21 @@ class DvlA50Client:
 
     def _read(self, sock: socket.socket) -> None:
         buf = b""
+        heard = time.monotonic()
         while not self._stop.is_set():
             try:
                 data = sock.recv(65536)
             except TimeoutError:
+                if time.monotonic() - heard > self.silence_timeout:
+                    # an A50 reports several times a second, locked or not: a connection this
+                    # quiet is half-open (a cut tether, a DVL rebooted behind a switch)
+                    self.last_error = f"DVL silent for {self.silence_timeout:g} s: reconnecting"
+                    return
                 continue
             except OSError as exc:
                 self.last_error = f"DVL connection lost: {exc.strerror or exc}"
                 return
+            heard = time.monotonic()
             if not data:
                 self.last_error = "DVL closed the connection"
                 return

@@ -13,6 +13,9 @@ ArduSub, a cleared failsafe does not restore the previous mode.
   FS_FENCE_R from the origin (0 = off) -> FS_LIM_ACTION.
 * controller: a non-finite command, or K1 beyond FS_K1_MAX -> zero thrust and disarm: such a
   command never reaches the bus.
+* estimator (NAV_SOURCE 1, 2; ``nav_health.py``): diverged (FS_NAV_THRESH), or no velocity
+  aiding for FS_NAV_VEL_TMO in a mode that holds a position -> FS_NAV_ACTION; hold is ALT_HOLD
+  when POSHOLD cannot be had, and a diverged attitude disarms whatever the action.
 
 All are judged while armed only.
 Actions: 1 warn only, 2 disarm (zero thrust first), 3 hold (POSHOLD), 4 surface (SURFACE).
@@ -41,6 +44,9 @@ class FailsafeSettings:
     fence_radius: float  # m, 0 = off
     limit_action: int
     k1_max: float
+    nav_action: int
+    nav_thresh: float  # 0 = off
+    nav_velocity_timeout: float  # s, 0 = off
 
     @classmethod
     def from_params(cls, p: ParamSet) -> FailsafeSettings:
@@ -49,7 +55,8 @@ class FailsafeSettings:
         return cls(p["FS_NAV_TMO"], int(p["FS_GCS_ENABLE"]), p["FS_GCS_TIMEOUT"],
                    p["FS_ESC_TMO"], int(p["FS_ESC_ACTION"]), p["FS_DEPTH_MAX"],
                    math.radians(p["FS_TILT_MAX"]), p["FS_FENCE_R"], int(p["FS_LIM_ACTION"]),
-                   p["FS_K1_MAX"])
+                   p["FS_K1_MAX"], int(p["FS_NAV_ACTION"]), p["FS_NAV_THRESH"],
+                   p["FS_NAV_VEL_TMO"])
 
 
 def parameter_problems(p: ParamSet) -> list[str]:

@@ -13,7 +13,9 @@ import numpy as np
 
 from autopilot.core.model import Vec
 from autopilot.vehicle.failsafe import ACTION_NAMES, DISARM, HOLD, SURFACE, FailsafeSettings
-from autopilot.vehicle.modes import Mode
+from autopilot.vehicle.modes import POSITION_MODES, Mode
+from autopilot.vehicle.nav_health import NavMonitor
+from autopilot.vehicle.navigator import Navigator
 
 N_THRUSTERS = 6
 
@@ -44,6 +46,8 @@ class HealthChecks:
     zero_command: bool
     last_thrust: Vec
     _armed_wall: float | None
+    navigator: Navigator | None
+    nav_monitor: NavMonitor
 
     def disarm(self, reason: str = "") -> None:
         raise NotImplementedError
@@ -99,6 +103,24 @@ class HealthChecks:
                                f"{fs.gcs_timeout:g} s")
             else:
                 self._clear("GCS", "ground-station heartbeat back")
+        if self.navigator is not None:
+            self._judge_estimator(self.navigator)
+
+    def _judge_estimator(self, nav: Navigator) -> None:
+        """The estimator failsafe (``nav_health.NavMonitor``): FS_NAV_ACTION, except that a
+        diverged attitude cannot be held or surfaced on: it disarms."""
+        fs = self.fs
+        mon = self.nav_monitor
+        mon.threshold, mon.velocity_timeout = fs.nav_thresh, fs.nav_velocity_timeout
+        got = mon.failure(nav, self.mode in POSITION_MODES)
+        if got is None:
+            self._clear("estimator", "estimator healthy, velocity aided or not needed")
+            return
+        reason, diverged = got
+        action = fs.nav_action
+        if diverged and action in (HOLD, SURFACE) and not nav.attitude_ok():
+            action = DISARM
+        self._failsafe("estimator", action, reason)
 
     def reject_sample(self, why: str) -> None:
         """Count a refused navigation sample; the first of each kind becomes an event."""
@@ -132,9 +154,13 @@ class HealthChecks:
             self.disarm(f"{name} failsafe")
         elif action in (HOLD, SURFACE):
             mode = Mode.POSHOLD if action == HOLD else Mode.SURFACE
-            if self.mode != mode:
+            if self.mode != mode or action == HOLD:  # (POSHOLD again: can it still hold?)
                 why = self.set_mode(mode)
-                if why is not None:  # cannot hold without navigation: disarm instead
+                if why is not None and action == HOLD and self.set_mode(Mode.ALT_HOLD) is None:
+                    # no position to hold (no velocity aiding): hold depth and heading
+                    self.events.append(f"Failsafe {name}: POSHOLD impossible ({why}): "
+                                       "holding depth in ALT_HOLD")
+                elif why is not None:  # cannot hold without navigation: disarm instead
                     self.zero_command = True
                     self.disarm(f"{name} failsafe ({mode.name} impossible: {why})")
 

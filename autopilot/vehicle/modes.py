@@ -38,6 +38,7 @@ IMPLEMENTED = {Mode.MANUAL, Mode.STABILIZE, Mode.ACRO, Mode.ALT_HOLD, Mode.POSHO
                Mode.GUIDED, Mode.SURFACE, Mode.AUTO}
 CLOSED_LOOP = {Mode.STABILIZE, Mode.ACRO, Mode.ALT_HOLD, Mode.POSHOLD, Mode.GUIDED,
                Mode.SURFACE, Mode.AUTO}
+POSITION_MODES = (Mode.POSHOLD, Mode.GUIDED, Mode.AUTO)  # they hold or fly a position
 RTL = "RTL"  # not a custom mode of its own: GUIDED with the home position as target
 
 _PX4_AUTO: dict[int, Mode | str] = {3: Mode.POSHOLD, 4: Mode.AUTO, 5: RTL, 6: Mode.SURFACE}

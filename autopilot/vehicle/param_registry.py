@@ -358,6 +358,16 @@ _DEFS: list[ParamDef] = [
         1: "warn only", 2: "disarm", 3: "hold (POSHOLD)", 4: "surface"}),
     _p("FS_K1_MAX", 1000.0, 1.0, 1e6, "-", "adaptive gain K1 beyond this on any axis: "
        "controller failsafe (thrust zero, disarm)"),
+    _p("FS_NAV_ACTION", 4, 1, 4, "-", "the onboard estimator failing while armed (NAV_SOURCE 1, "
+       "2): diverged, or no velocity aiding past FS_NAV_VEL_TMO; hold falls back to ALT_HOLD "
+       "without velocity, a diverged attitude disarms", {
+           1: "warn only", 2: "disarm", 3: "hold (POSHOLD, else ALT_HOLD)", 4: "surface"}),
+    _p("FS_NAV_THRESH", 0.8, 0.0, 10.0, "-", "estimator divergence: two of the velocity, "
+       "horizontal position and compass innovation test ratios at or above this for 1 s "
+       "(ArduSub FS_EKF_THRESH; 0: off)"),
+    _p("FS_NAV_VEL_TMO", 30.0, 0.0, 3600.0, "s", "in POSHOLD, GUIDED or AUTO, no DVL or odometry "
+       "velocity fused this long (dead reckoning; ArduCopter's FS_DR_TIMEOUT): estimator "
+       "failsafe (0: off)"),
     # --- SITL clock
     _p("SITL_SRV_SLEW", 2.0, 0.01, 100.0, "1/s", "SITL: servo speed, unitless -1 ... 1 per second "
        "(full travel in 1 s at 2)"),

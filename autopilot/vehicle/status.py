@@ -11,6 +11,22 @@ from autopilot.vehicle.modes import Mode
 
 
 @dataclass(frozen=True, slots=True)
+class NavStatus:
+    """The onboard estimator's health (``nav_health.nav_status``)."""
+
+    flags: int  # EKF_STATUS_REPORT's flags (MAVLink EKF_STATUS_FLAGS, as ArduPilot sets them)
+    velocity_ratio: float  # innovation test ratios: innovation over its gate, > 1 = refused
+    pos_horiz_ratio: float
+    pos_vert_ratio: float
+    compass_ratio: float
+    pos_horiz_sd: float  # m, 1 sigma (hypot of sd_x and sd_y); NaN before alignment
+    pos_vert_sd: float  # m, 1 sigma
+    sensors: tuple[tuple[str, bool], ...]  # the sensors it uses (imu, mag, depth, dvl,
+    # odometry, position) and whether each is healthy now
+    attitude_ok: bool  # attitude, heading and depth converged (the AHRS)
+
+
+@dataclass(frozen=True, slots=True)
 class VehicleStatus:
     t: float | None  # s, vehicle time of the latest navigation sample (None: none yet)
     mode: Mode
@@ -31,5 +47,4 @@ class VehicleStatus:
     outputs: tuple[int, ...]  # us, accessory outputs 7-16 (0 = not driven)
     relays: tuple[bool | None, ...]  # per relay: on / off, None = not configured
     pilot: tuple[tuple[str, float], ...]  # ArduSub's named pilot values (CamTilt, ...)
-    ekf: tuple[int, float, float, float, float] | None = None  # the onboard estimator's
-    # EKF_STATUS_REPORT (flags, velocity, pos_horiz, pos_vert, compass); None: INS source
+    nav: NavStatus | None = None  # the onboard estimator's health; None: the INS solution

@@ -54,8 +54,9 @@ from autopilot.vehicle.guided import GuidedTarget, Setpoint, in_ned, reachable
 from autopilot.vehicle.health import Health, HealthChecks
 from autopilot.vehicle.joystick import Joystick
 from autopilot.vehicle.mission_runner import MissionRunner, Settings
-from autopilot.vehicle.modes import CLOSED_LOOP, IMPLEMENTED, RTL, Mode
+from autopilot.vehicle.modes import CLOSED_LOOP, IMPLEMENTED, POSITION_MODES, RTL, Mode
 from autopilot.vehicle.motor_test import MotorTest, MotorTestRunner
+from autopilot.vehicle.nav_health import NavMonitor, nav_status
 from autopilot.vehicle.nav_input import NavSample
 from autopilot.vehicle.navigator import INS, Navigator
 from autopilot.vehicle.param_registry import ParamSet
@@ -72,7 +73,6 @@ from autopilot.vehicle.status import VehicleStatus
 N_THRUSTERS = 6
 ACRO_PITCH_MAX = math.radians(80.0)  # the Euler-angle reference is singular at 90 deg
 DISARMED_ONLY = ("NAV_SOURCE",)
-POSITION_MODES = (Mode.POSHOLD, Mode.GUIDED, Mode.AUTO)  # they hold or fly a position
 PILOT_FORCE_MODES = (Mode.STABILIZE, Mode.ALT_HOLD, Mode.ACRO)  # the pilot drives translation
 ARM_FORCE_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: skip the checks
 
@@ -114,6 +114,7 @@ class Vehicle(HealthChecks, PilotButtons, MotorTestRunner):
         self.origin = self._origin(params)
         self.mission = MissionRunner(Settings.from_params(params), self.origin, self._set_home)
         self.navigator: Navigator | None = None  # NAV_SOURCE 1, 2: the onboard estimator
+        self.nav_monitor = NavMonitor(params["FS_NAV_THRESH"], params["FS_NAV_VEL_TMO"])
         self.joystick = Joystick.from_params(params)
         self.accessories = Accessories(params)
         self.motor_test: MotorTest | None = None
@@ -358,7 +359,7 @@ class Vehicle(HealthChecks, PilotButtons, MotorTestRunner):
             relays=tuple(on if pin >= 0 else None
                          for pin, on in zip(acc.relay_pins, acc.relays, strict=True)),
             pilot=tuple(pilot.items()),
-            ekf=None if self.navigator is None else self.navigator.report())
+            nav=None if self.navigator is None else nav_status(self.navigator))
 
     @property
     def hold_target(self) -> Vec:

@@ -38,6 +38,16 @@ SENSORS = (m.MAV_SYS_STATUS_SENSOR_3D_GYRO | m.MAV_SYS_STATUS_SENSOR_3D_ACCEL
            | m.MAV_SYS_STATUS_SENSOR_GPS | m.MAV_SYS_STATUS_SENSOR_VISION_POSITION
            | m.MAV_SYS_STATUS_AHRS | m.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
 NAV_SENSORS = SENSORS & ~m.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+# the onboard estimator's sensors (nav_health.nav_status) as SYS_STATUS bits: the DVL and
+# odometry as ArduSub reports a DVL or a VIO (visual odometry), the USBL's fixes as GPS_INPUT
+ESTIMATOR_SENSOR_BITS = {
+    "imu": m.MAV_SYS_STATUS_SENSOR_3D_GYRO | m.MAV_SYS_STATUS_SENSOR_3D_ACCEL,
+    "mag": m.MAV_SYS_STATUS_SENSOR_3D_MAG, "depth": m.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE,
+    "dvl": m.MAV_SYS_STATUS_SENSOR_VISION_POSITION,
+    "odometry": m.MAV_SYS_STATUS_SENSOR_VISION_POSITION, "position": m.MAV_SYS_STATUS_SENSOR_GPS}
+# EKF_STATUS_FLAGS bits that mean something else in ESTIMATOR_STATUS_FLAGS (1024: uninitialised
+# there, GPS glitch here)
+NOT_ESTIMATOR_FLAGS = m.EKF_UNINITIALIZED
 WATER_DENSITY = 1000.0  # kg/m^3, depth -> pressure (fresh water, the SITL's default)
 G = 9.80665
 MANUAL_INPUT_MODES = (Mode.MANUAL, Mode.STABILIZE, Mode.ACRO, Mode.ALT_HOLD)
@@ -52,12 +62,14 @@ DEFAULT_RATES_HZ = {
     "CURRENT_MODE": 0.5,  # and at every mode change (standard modes)
     "SCALED_PRESSURE2": 2, "NAV_CONTROLLER_OUTPUT": 2, "RC_CHANNELS": 2, "RELAY_STATUS": 1,
     "EKF_STATUS_REPORT": 2,  # with the onboard estimator (NAV_SOURCE 1, 2)
+    "ESTIMATOR_STATUS": 2,  # the same, as PX4 sends it, with the position accuracy
 }
 # legacy REQUEST_DATA_STREAM groups (ArduPilot's assignment)
 DATA_STREAMS = {
     m.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYS_STATUS", "POSITION_TARGET_LOCAL_NED",
                                         "BATTERY_STATUS", "SYSTEM_TIME",
-                                        "NAV_CONTROLLER_OUTPUT", "EKF_STATUS_REPORT"),
+                                        "NAV_CONTROLLER_OUTPUT", "EKF_STATUS_REPORT",
+                                        "ESTIMATOR_STATUS"),
     m.MAV_DATA_STREAM_POSITION: ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),
     m.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE", "ATTITUDE_QUATERNION"),
     m.MAV_DATA_STREAM_EXTRA2: ("VFR_HUD",),
@@ -204,6 +216,30 @@ class Telemetry:
             int(round(math.degrees(ref.eta[5]))) % 360, int(round(bearing)) % 360,
             min(int(round(dist)), 65535), float(eta[2] - ref.eta[2]), 0.0, 0.0)
 
+    @staticmethod
+    def sensor_bits(st: VehicleStatus) -> tuple[int, int]:
+        """SYS_STATUS (present = enabled, healthy). The INS solution: every navigation sensor
+        healthy while its solution is fresh. The onboard estimator: each sensor it uses,
+        healthy while its measurements are being fused, and the AHRS while the attitude,
+        heading and depth are converged."""
+        n = st.nav
+        if n is None:
+            present, health = SENSORS, NAV_SENSORS if st.nav_ok else 0
+        else:
+            present = m.MAV_SYS_STATUS_AHRS | m.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+            health = m.MAV_SYS_STATUS_AHRS if n.attitude_ok and st.nav_ok else 0
+            good = bad = 0  # a bit two sensors share (the DVL's, odometry's) needs both
+            for kind, ok in n.sensors:
+                present |= ESTIMATOR_SENSOR_BITS[kind]
+                if ok:
+                    good |= ESTIMATOR_SENSOR_BITS[kind]
+                else:
+                    bad |= ESTIMATOR_SENSOR_BITS[kind]
+            health |= good & ~bad
+        if st.escs_ok:
+            health |= m.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+        return present, health
+
     def battery(self) -> tuple[int, int]:
         st = self.esc_status()
         if not st:
@@ -216,10 +252,7 @@ class Telemetry:
         """The stream ``name``'s messages now (empty when there is nothing to say)."""
         tb = self.time_boot_ms(st)
         if name == "SYS_STATUS":
-            health = NAV_SENSORS if st.nav_ok else 0
-            if st.escs_ok:
-                health |= m.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-            present = SENSORS
+            present, health = self.sensor_bits(st)
             if st.prearm_ok:
                 health |= m.MAV_SYS_STATUS_PREARM_CHECK
                 present |= m.MAV_SYS_STATUS_PREARM_CHECK
@@ -227,11 +260,20 @@ class Telemetry:
             return [m.MAVLink_sys_status_message(present, present, health, 0, volt, amps, -1,
                                                  0, 0, 0, 0, 0, 0)]
         if name == "EKF_STATUS_REPORT":  # QGC's and MAVProxy's EKF display
-            if st.ekf is None:
+            if (n := st.nav) is None:
                 return []
-            flags, vel, pos_h, pos_v, compass = st.ekf
-            return [m.MAVLink_ekf_status_report_message(flags, vel, pos_h, pos_v, compass, 0.0,
-                                                        0.0)]
+            return [m.MAVLink_ekf_status_report_message(
+                n.flags, n.velocity_ratio, n.pos_horiz_ratio, n.pos_vert_ratio, n.compass_ratio,
+                0.0, 0.0)]
+        if name == "ESTIMATOR_STATUS":
+            if (n := st.nav) is None:
+                return []
+            h_sd, v_sd = (0.0, 0.0) if math.isnan(n.pos_horiz_sd) else \
+                (n.pos_horiz_sd, n.pos_vert_sd)
+            return [m.MAVLink_estimator_status_message(
+                int(self.vehicle_time(st) * 1e6), n.flags & ~NOT_ESTIMATOR_FLAGS,
+                n.velocity_ratio, n.pos_horiz_ratio, n.pos_vert_ratio, n.compass_ratio, 0.0, 0.0,
+                h_sd, v_sd)]
         if name == "RC_CHANNELS":
             return [m.MAVLink_rc_channels_message(tb, len(self.rc.channels), *self.rc.report(),
                                                   255)]
