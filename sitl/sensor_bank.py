@@ -8,7 +8,8 @@ the depth sensor (air_data.StaticPressure + StaticTemperature); the DVL's report
 TCP JSON API (sitl/dvl_server.py) once their transmission time has come. So in lockstep the
 samples of a step reach the autopilot before the navigation solution of its end.
 
-On when NAV_SOURCE is 1 or SITL_SENSORS is 1 (``enabled``).
+On when NAV_SOURCE is 1 or 2 (the onboard estimator: IMU, magnetometer and depth in both) or
+SITL_SENSORS is 1 (``enabled``).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ DR_RATE = 5.0  # Hz, the A50's dead-reckoning report ("expected update rate is 5
 
 
 def enabled(params: ParamSet) -> bool:
-    return int(params["NAV_SOURCE"]) == 1 or int(params["SITL_SENSORS"]) == 1
+    return int(params["NAV_SOURCE"]) in (1, 2) or int(params["SITL_SENSORS"]) == 1
 
 
 class SensorBank:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import os
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -22,6 +23,7 @@ from typing import IO
 from autopilot.cli_common import ArgumentParser, fail
 from autopilot.core.currents import CURRENT_MODEL_NAMES
 from autopilot.core.reference import TRAJECTORIES
+from autopilot.links.mavlink.endpoints import DEFAULT_URLS
 from autopilot.vehicle.control_loop import CONTROLLERS
 
 PROG = "uuv-stack"
@@ -85,13 +87,23 @@ def commands(args: argparse.Namespace) -> tuple[list[str], list[str]]:
         state = Path(args.state_dir)
         ap += ["--param-file", str(state / "params.parm"),
                "--mission-file", str(state / "mission.json")]
-    for url in args.mavlink or []:
+    # the SITL's position fixes (USBL_ENABLE, MOCAP_ENABLE, NAV_SOURCE 2) reach the autopilot
+    # as a companion computer's drivers send them: MAVLink on a UDP port of its own
+    fixes = _free_udp_port()
+    for url in [*(args.mavlink or DEFAULT_URLS), f"udpin:127.0.0.1:{fixes}"]:
         ap += ["--mavlink", url]
+    sitl += ["--fixes-to", f"udpout:127.0.0.1:{fixes}"]
     if args.log_dir:
         d = Path(args.log_dir)
         sitl += ["--log", str(d / "sitl.csv"), "--can-log", str(d / "can.log")]
         ap += ["--log", str(d / "autopilot.csv")]
     return sitl, ap
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
 
 
 def _forward(stream: IO[str], prefix: str) -> None:

@@ -68,6 +68,7 @@ from autopilot.vehicle.pilot import (
     velocity_command,
 )
 from autopilot.vehicle.pilot_buttons import PilotButtons
+from autopilot.vehicle.sensor_input import OdometrySample, PositionSample, Rejection
 from autopilot.vehicle.status import VehicleStatus
 
 N_THRUSTERS = 6
@@ -432,6 +433,15 @@ class Vehicle(HealthChecks, PilotButtons, MotorTestRunner):
             else:
                 self._target = self._resume_target
             self.events.append(f"{self.mode.name} continued")
+        return None
+
+    def on_position_input(self, sample: PositionSample | OdometrySample | Rejection
+                          ) -> str | None:
+        """A position fix or odometry from a companion computer's driver (MAVLink), or the
+        link's rejection of one, for the onboard estimator; the reason when nothing takes it."""
+        if self.navigator is None:
+            return "NAV_SOURCE 0 flies on the INS solution"
+        self.navigator.feed(sample)
         return None
 
     def pilot_input(self, x: float, y: float, z: float, r: float, wall: float,

@@ -24,6 +24,7 @@ from autopilot.links.mavlink.endpoints import mavlink as m
 from autopilot.links.mavlink.log_transfer import LogTransfer
 from autopilot.links.mavlink.mission_protocol import MissionProtocol
 from autopilot.links.mavlink.params import ParamService, decode_id
+from autopilot.links.mavlink.position_inputs import PositionInputs
 from autopilot.links.mavlink.rc_input import RcInput
 from autopilot.links.mavlink.setpoints import Setpoints
 from autopilot.links.mavlink.signing import Signing
@@ -65,6 +66,7 @@ class MavlinkServer:
                                  self._set_mode, lambda: self.sysid, lambda: self.intended_mode,
                                  self.statustext)
         self.setpoints = Setpoints(vehicle, self.rc, lambda: self.sysid, self.vehicle_time)
+        self.positions = PositionInputs(vehicle, self.statustext)
         self.signing = Signing(endpoints, set(secure), signing_file, self.statustext, say)
         self.logs = LogTransfer(endpoints, onboard_logs, lambda: self.sysid, self.statustext)
         self._handlers: dict[str, Callable[[Any, Sender], None]] = {
@@ -80,6 +82,7 @@ class MavlinkServer:
             "SET_GPS_GLOBAL_ORIGIN": self._on_set_gps_global_origin,
             "SETUP_SIGNING": self.signing.on_setup_signing,
             **self.setpoints.handlers,
+            **self.positions.handlers,
             **self.missions.handlers,
             **self.logs.handlers,
         }
