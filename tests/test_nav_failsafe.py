@@ -186,6 +186,7 @@ def test_the_estimator_failsafe_fires_without_velocity_aiding_and_clears(stack) 
         assert st.onboard_control_sensors_health & vision
 
         relay.passing = False  # the DVL goes quiet, the connection stays up
+        gcs.wait_text("velocity aiding lost: no DVL velocity for 2 s, dead reckoning", 10.0)
         gcs.wait_text("Failsafe estimator: no velocity aiding for 3 s: holding position", 20.0)
         gcs.wait_text("POSHOLD impossible (POSHOLD needs velocity aiding (no DVL velocity)): "
                       "holding depth in ALT_HOLD", 5.0)
@@ -203,6 +204,7 @@ def test_the_estimator_failsafe_fires_without_velocity_aiding_and_clears(stack) 
         relay.drop()  # and the connection goes: the client connects again
         gcs.wait_text("DVL link lost (DVL closed the connection): reconnecting", 10.0)
         gcs.wait_text("DVL connected at 127.0.0.1", 10.0)
+        gcs.wait_text("velocity aiding back (DVL)", 10.0)
         gcs.wait_text("Failsafe estimator cleared", 10.0)
         gcs.recv("EKF_STATUS_REPORT", 10.0, cond=lambda m: m.flags & ml.EKF_VELOCITY_HORIZ)
     finally:

@@ -78,6 +78,8 @@ class HealthChecks:
             self.events.append("ESC status healthy" if escs_ok else
                                f"ESC status lost for ESC {', '.join(map(str, missing))}")
             h.escs_ok = escs_ok
+        if self.navigator is not None:
+            self.events += self.nav_monitor.aiding_events(self.navigator)
         if not self.armed:
             h.esc_faulty.clear()  # an error seen while disarmed is reported, then re-judged
             return

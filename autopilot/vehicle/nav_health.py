@@ -15,6 +15,9 @@ Judged (``NavMonitor``, the ``estimator`` failsafe, action ``FS_NAV_ACTION``):
 * velocity aiding lost: in a mode that holds or flies a position, no DVL (or odometry)
   velocity fused for ``FS_NAV_VEL_TMO``. Once fired it lasts until velocity aiding is back,
   whatever mode the action took the vehicle to.
+
+Said (``NavMonitor.aiding_events``), armed or not: velocity aiding going (dead reckoning from
+then on: the DVL lost bottom lock, its reports refused, its link quiet) and coming back.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.vehicle.navigator import ESTIMATOR, Navigator
+from autopilot.vehicle.navigator import AIDING_S, ESTIMATOR, Navigator
 from autopilot.vehicle.status import NavStatus
 
 # s of the filter's time: a sensor fused this recently is healthy (a few of its periods:
@@ -64,6 +67,17 @@ class NavMonitor:
     _over_since: float | None = None
     _velocity_lost: bool = False
     _needed_since: float | None = None  # t at which a mode started needing velocity aiding
+    _aided: bool | None = None  # velocity aiding at the last aiding_events
+
+    def aiding_events(self, nav: Navigator) -> list[str]:
+        """Velocity aiding lost or back since the last call (nothing before it first came)."""
+        aided = nav.velocity_aided()
+        if aided == self._aided or (self._aided is None and not aided):
+            return []
+        self._aided = aided
+        what = "DVL" if nav.source == ESTIMATOR else "odometry"
+        return [f"velocity aiding back ({what})" if aided else
+                f"velocity aiding lost: no {what} velocity for {AIDING_S:g} s, dead reckoning"]
 
     def failure(self, nav: Navigator, needs_velocity: bool) -> tuple[str, bool] | None:
         """(what is wrong, whether the filter itself diverged), or None while healthy."""
