@@ -74,9 +74,10 @@ class NavMonitor:
         aided = nav.velocity_aided()
         if aided == self._aided or (self._aided is None and not aided):
             return []
-        self._aided = aided
+        first, self._aided = self._aided is None, aided
         what = "DVL" if nav.source == ESTIMATOR else "odometry"
-        return [f"velocity aiding back ({what})" if aided else
+        return [f"velocity aiding ({what})" if first else f"velocity aiding back ({what})"
+                if aided else
                 f"velocity aiding lost: no {what} velocity for {AIDING_S:g} s, dead reckoning"]
 
     def failure(self, nav: Navigator, needs_velocity: bool) -> tuple[str, bool] | None:
