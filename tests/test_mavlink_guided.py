@@ -141,9 +141,16 @@ def test_attitude_target_turns_the_vehicle(stack) -> None:
     guided_armed(gcs)
     q = [math.cos(0.25), 0, 0, math.sin(0.25)]  # yaw 0.5 rad
     gcs.mav.set_attitude_target_send(0, 1, 1, 0b00000111, q, 0, 0, 0, 0)
+    turning = gcs.recv("ATTITUDE_TARGET", 10, cond=lambda m: m.body_yaw_rate > 0.01)
+    assert turning.type_mask == 0 and abs(turning.body_roll_rate) < 1e-9
     att = gcs.recv("ATTITUDE", 30, cond=lambda m: abs(m.yaw - 0.5) < 0.01
                    and abs(m.yawspeed) < 0.01)
     assert abs(att.roll) < 0.01 and abs(att.pitch) < 0.01
+    # ATTITUDE_TARGET: the reference attitude the controller tracks (here reached: the
+    # quaternion asked for) and its body rates (the reference at rest: zero)
+    target = gcs.recv("ATTITUDE_TARGET", 5, cond=lambda m: abs(m.body_yaw_rate) < 1e-6)
+    assert np.allclose(target.q, q, atol=1e-6), target.q
+    assert 0.0 <= target.thrust <= 1.0
 
 
 def test_two_endpoints_and_tlog(tmp_path: Path, stack) -> None:

@@ -18,7 +18,7 @@ import numpy as np
 
 from autopilot.core.attitude import quaternion_from_euler
 from autopilot.core.geodesy import Origin, geodetic_from_ned
-from autopilot.core.model import J
+from autopilot.core.model import J, euler_rate_matrix
 from autopilot.links.mavlink.dialect import mavlink as m
 from autopilot.links.mavlink.rc_input import RcInput
 from autopilot.links.mavlink.standard_modes import current_mode
@@ -63,6 +63,7 @@ DEFAULT_RATES_HZ = {
     "SCALED_PRESSURE2": 2, "NAV_CONTROLLER_OUTPUT": 2, "RC_CHANNELS": 2, "RELAY_STATUS": 1,
     "EKF_STATUS_REPORT": 2,  # with the onboard estimator (NAV_SOURCE 1, 2)
     "ESTIMATOR_STATUS": 2,  # the same, as PX4 sends it, with the position accuracy
+    "ATTITUDE_TARGET": 4,  # the reference attitude and body rates, as PX4 sends it
 }
 # legacy REQUEST_DATA_STREAM groups (ArduPilot's assignment)
 DATA_STREAMS = {
@@ -71,7 +72,7 @@ DATA_STREAMS = {
                                         "NAV_CONTROLLER_OUTPUT", "EKF_STATUS_REPORT",
                                         "ESTIMATOR_STATUS"),
     m.MAV_DATA_STREAM_POSITION: ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),
-    m.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE", "ATTITUDE_QUATERNION"),
+    m.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE", "ATTITUDE_QUATERNION", "ATTITUDE_TARGET"),
     m.MAV_DATA_STREAM_EXTRA2: ("VFR_HUD",),
     m.MAV_DATA_STREAM_EXTRA3: ("SCALED_PRESSURE", "SCALED_PRESSURE2", "ESC_TELEMETRY_1_TO_4",
                                "EXTENDED_SYS_STATE", "NAMED_VALUE_FLOAT"),
@@ -370,6 +371,14 @@ class Telemetry:
                 tb, m.MAV_FRAME_LOCAL_NED, 0, *map(float, ref.eta[:3]),
                 *map(float, ref.eta_dot[:3]), *map(float, ref.eta_ddot[:3]),
                 float(ref.eta[5]), float(ref.eta_dot[5]))]
+        if name == "ATTITUDE_TARGET":  # the attitude the controller tracks, tilt included
+            if ref is None:
+                return []
+            x, y, z, w = quaternion_from_euler(*map(float, ref.eta[3:]))
+            rates = np.linalg.solve(euler_rate_matrix(ref.eta[3], ref.eta[4]), ref.eta_dot[3:])
+            load = float(np.mean(np.abs(st.thrust))) / max(self.thrust_max(), 1e-9)
+            return [m.MAVLink_attitude_target_message(tb, 0, [w, x, y, z], *map(float, rates),
+                                                      min(load, 1.0))]
         if name == "NAV_CONTROLLER_OUTPUT":
             return [self.nav_controller_output(st)]
         return []
