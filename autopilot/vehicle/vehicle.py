@@ -154,6 +154,7 @@ class Vehicle(HealthChecks, PilotButtons, MotorTestRunner):
             self.navigator = None
         elif self.navigator is None or self.navigator.source != source:
             self.navigator = Navigator(p)  # switched only while disarmed (param_refusal)
+            self.nav_monitor = NavMonitor(p["FS_NAV_THRESH"], p["FS_NAV_VEL_TMO"])
 
     @staticmethod
     def _origin(p: ParamSet) -> Origin:
