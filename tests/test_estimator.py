@@ -20,6 +20,8 @@ from autopilot.core.estimator import (
     Estimator,
     EstimatorSettings,
     Kind,
+    OutputPredictor,
+    OutputSettings,
     _Meas,
     quat_exp,
     quat_from_euler,
@@ -485,3 +487,95 @@ def test_motion_capture_odometry() -> None:
         assert math.sqrt(float(np.mean(e[late, 5] ** 2))) < math.radians(0.2)
         fused = [r for _, k, r in log.results if k == "odometry"]
         assert sum(r.accepted for r in fused) >= 0.99 * len(fused)  # type: ignore[attr-defined]
+
+
+# ------------------------------------------------------------------ the controller's output
+def _level_state(v_ned: tuple[float, float, float] = (0.5, 0.0, 0.0)) -> np.ndarray:
+    x = np.zeros(16)
+    x[3:6] = v_ned
+    x[6] = 1.0  # q = identity: level, heading north
+    return x
+
+
+def test_output_predictor_spreads_a_correction_over_tau() -> None:
+    """A DVL update moves the filter's velocity by Delta = 1 cm/s at once. The output predictor
+    (tau 0.5 s, IMU at 200 Hz) leaves the output where it was at that instant, then: e_v[k] =
+    Delta beta^k, beta = exp(-dt / tau), so the output's velocity is v - Delta exp(-t / tau);
+    the output's position, integrating its own velocity, trails by e_p[k] = k dt beta^k Delta
+    = Delta t exp(-t / tau) (the discrete solution of e_p' = e_v - e_p / tau), largest at t =
+    tau, Delta tau / e = 1.8 mm. The largest change of the output's velocity over one 10 ms
+    control step is Delta (1 - beta^2) ~ Delta dt_c / tau = 0.2 mm/s: 2 % of the step."""
+    op = OutputPredictor(OutputSettings(tau_s=0.5, rate_cutoff_hz=10.0))
+    dt, tau, delta = 0.005, 0.5, 0.01
+    x0 = _level_state()
+    x1 = x0.copy()
+    x1[3] += delta
+    op.correct(x0, x1)
+    p, v, q, _ = op.state(x1)
+    np.testing.assert_allclose(v, x0[3:6], atol=1e-15)  # no jump at the update
+    np.testing.assert_allclose(q, x0[6:10], atol=1e-15)
+    still = np.zeros(3)
+    f_level = np.array([0.0, 0.0, -9.80665])
+    vs = [v[0]]
+    for k in range(1, 201):
+        op.predict(dt, x1, still, f_level)
+        p, v, _, _ = op.state(x1)
+        t = k * dt
+        assert v[0] == pytest.approx(x1[3] - delta * math.exp(-t / tau), abs=1e-12)
+        assert p[0] == pytest.approx(x1[0] - delta * t * math.exp(-t / tau), abs=1e-12)
+        vs.append(v[0])
+    steps = np.abs(np.diff(vs[::2]))  # per 10 ms control step
+    assert steps.max() == pytest.approx(delta * (1 - math.exp(-0.01 / tau)), rel=1e-9)
+    assert steps.max() < 0.021 * delta
+
+
+def test_output_predictor_without_corrections_is_the_filter() -> None:
+    """With no measurement fused the output is the filter's own state exactly (the IMU carries
+    the motion; only corrections are smoothed, so there is no lag on the motion), and the body
+    rate is the gyro less the bias through the first-order low-pass: for a constant rate it
+    converges to it, and a white gyro noise of sd sigma comes out with sd sigma sqrt(alpha /
+    (2 - alpha)), alpha = dt / (dt + 1 / (2 pi f_c)) = 0.2391 at 200 Hz and 10 Hz: 0.37 sigma.
+    Over 20,000 samples the sample sd must be within +-5 %: the output is an AR(1) series of
+    coefficient rho = 1 - alpha = 0.76, N_eff = N (1 - rho) / (1 + rho) = 2,700 independent
+    samples, the sd's relative standard error 1 / sqrt(2 N_eff) = 1.4 %: 5 % is 3.6 of it."""
+    op = OutputPredictor()
+    x = _level_state((0.3, -0.1, 0.05))
+    x[10:13] = (0.01, -0.02, 0.005)  # gyro bias
+    x[0:3] = (1.0, 2.0, 3.0)
+    rng = np.random.default_rng(7)
+    omega = np.array([0.02, -0.01, 0.1])
+    out = []
+    for _ in range(20000):
+        gyro = omega + x[10:13] + 0.001 * rng.standard_normal(3)
+        op.predict(0.005, x, gyro, np.array([0.0, 0.0, -9.8]))
+        p, v, q, w = op.state(x)
+        out.append(w)
+    np.testing.assert_array_equal(p, x[0:3])
+    np.testing.assert_array_equal(v, x[3:6])
+    np.testing.assert_allclose(q, x[6:10], atol=1e-15)
+    w = np.array(out[100:])
+    np.testing.assert_allclose(w.mean(axis=0), omega, atol=1e-4)
+    alpha = 0.005 / (0.005 + 1.0 / (2 * math.pi * 10.0))
+    assert alpha == pytest.approx(0.2391, abs=1e-4)
+    expect = 0.001 * math.sqrt(alpha / (2 - alpha))
+    np.testing.assert_allclose(w.std(axis=0), expect, rtol=0.05)
+
+
+def test_output_predictor_bias_correction_reaches_the_attitude_smoothly() -> None:
+    """A gyro-bias correction Delta b_g = 1e-3 rad/s about z: the output's rate is (gyro -
+    b_g + e_bg), so until e_bg has decayed the output turns faster than the filter and its
+    attitude error e_th obeys e_th' = -R e_bg - e_th / tau: e_th = -Delta t exp(-t / tau)
+    (here R = I), at most Delta tau / e = 0.18 mrad; and the output's rate goes to the
+    filter's as Delta exp(-t / tau)."""
+    op = OutputPredictor(OutputSettings(tau_s=0.5, rate_cutoff_hz=1e6))
+    x0 = _level_state((0.0, 0.0, 0.0))
+    x1 = x0.copy()
+    x1[12] += 1e-3
+    op.correct(x0, x1)
+    for k in range(1, 201):
+        op.predict(0.005, x1, np.zeros(3), np.array([0.0, 0.0, -9.80665]))
+        t = 0.005 * k
+        _, _, q, w = op.state(x1)
+        assert w[2] == pytest.approx(-x1[12] + 1e-3 * math.exp(-t / 0.5), abs=1e-9)
+        # q_o = exp(-e_th) q with e_th_z = -Delta t e^(-t/tau): the output yaw is +Delta t ...
+        assert 2 * q[3] == pytest.approx(1e-3 * t * math.exp(-t / 0.5), rel=1e-6)

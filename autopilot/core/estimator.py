@@ -954,3 +954,93 @@ class Estimator:
         vel = max(r.get(Kind.DVL, 0.0), r.get(Kind.ODOMETRY, 0.0))
         return {"velocity": vel, "pos_horiz": r.get(Kind.POSITION, 0.0),
                 "pos_vert": r.get(Kind.DEPTH, 0.0), "compass": r.get(Kind.MAG, 0.0)}
+
+
+# ---------------------------------------------------------------- the controller's output
+@dataclass(frozen=True)
+class OutputSettings:
+    """The output predictor's two time constants (docs/estimator.md, "What the controller
+    flies on")."""
+
+    tau_s: float = 0.5  # s, time constant over which a measurement's correction is applied
+    rate_cutoff_hz: float = 10.0  # Hz, first-order low-pass of the body rates (gyro noise)
+
+    def __post_init__(self) -> None:
+        if not (self.tau_s > 0.0 and self.rate_cutoff_hz > 0.0):
+            raise ValueError("tau_s and rate_cutoff_hz must be positive")
+
+
+class OutputPredictor:
+    """The state handed to the controller: the filter's estimate with each measurement's
+    correction spread over ``tau_s`` instead of applied in one step, and body rates low-passed.
+    The filter's own state is untouched (its covariance, gates and health are the filter's).
+
+    The output is x_o = x ⊟ e: p_o = p - e_p, v_o = v - e_v, q_o = exp(-e_th) (x) q (a
+    rotation in NED, as the filter's error), b_o = b - e_b. A fused measurement changes the
+    filter's state (at the newest time, replay included) from x- to x+; e += x+ ⊟ x-, so the
+    output does not move at that instant. Between measurements the output is what it would be
+    if propagated with the same IMU samples from its own (lagging) biases and attitude, and
+    pulled back to the filter with the rate 1/tau (the complementary filter of an output
+    predictor, linearised in e):
+
+        e_p' = e_v - e_p / tau
+        e_v' = -[a]x e_th - R e_ba - e_v / tau      (a = R (f - b_a), gravity cancels)
+        e_th' = -R e_bg - e_th / tau
+        e_bg' = -e_bg / tau,  e_ba' = -e_ba / tau
+
+    integrated per IMU sample with the decay exp(-dt / tau). So a step Delta of the filter
+    reaches the output as Delta (1 - exp(-t / tau)): a first-order ramp, whose largest change
+    over one control step dt_c is Delta dt_c / tau; the output has no lag on the motion
+    itself (the IMU carries it), only on the corrections. The body rates given to the
+    controller are (gyro - b_g,o) through a first-order low-pass of cutoff f_c (its white
+    noise falls by sqrt(alpha / (2 - alpha)), alpha = dt / (dt + 1 / (2 pi f_c)); its lag is
+    1 / (2 pi f_c), 16 ms at 10 Hz)."""
+
+    def __init__(self, s: OutputSettings | None = None) -> None:
+        self.s = s or OutputSettings()
+        self.e = np.zeros(15)  # dp, dv, dth, db_g, db_a (the filter's error layout)
+        self._rate: Arr | None = None  # low-passed gyro (rad/s, body), bias not removed
+
+    def reset(self) -> None:
+        self.e[:] = 0.0
+        self._rate = None
+
+    def correct(self, x_before: Arr, x_after: Arr) -> None:
+        """A measurement moved the filter's newest state from x_before to x_after."""
+        d = np.empty(15)
+        d[DP:DP + 3] = x_after[P_:P_ + 3] - x_before[P_:P_ + 3]
+        d[DV:DV + 3] = x_after[V_:V_ + 3] - x_before[V_:V_ + 3]
+        qb = x_before[Q_:Q_ + 4]
+        d[DT:DT + 3] = quat_log(quat_mul(x_after[Q_:Q_ + 4],
+                                         np.array([qb[0], -qb[1], -qb[2], -qb[3]])))
+        d[DBG:DBA + 3] = x_after[BG_:BA_ + 3] - x_before[BG_:BA_ + 3]
+        self.e += d
+
+    def predict(self, dt: float, x: Arr, gyro: Arr, accel: Arr) -> None:
+        """One IMU sample (the filter already propagated to x with it)."""
+        if not dt > 0.0:
+            return
+        e, tau = self.e, self.s.tau_s
+        R = rotation(x[Q_:Q_ + 4])
+        a = R @ (accel - x[BA_:BA_ + 3])
+        de_v = -np.cross(a, e[DT:DT + 3]) - R @ e[DBA:DBA + 3]
+        de_th = -R @ e[DBG:DBG + 3]
+        beta = math.exp(-dt / tau)
+        e[DP:DP + 3] = beta * (e[DP:DP + 3] + e[DV:DV + 3] * dt)
+        e[DV:DV + 3] = beta * (e[DV:DV + 3] + de_v * dt)
+        e[DT:DT + 3] = beta * (e[DT:DT + 3] + de_th * dt)
+        e[DBG:DBA + 3] *= beta
+        alpha = dt / (dt + 1.0 / (2.0 * math.pi * self.s.rate_cutoff_hz))
+        g = np.asarray(gyro, dtype=float)
+        self._rate = g.copy() if self._rate is None else self._rate + alpha * (g - self._rate)
+
+    def state(self, x: Arr) -> tuple[Arr, Arr, Arr, Arr]:
+        """(p NED, v NED, q (w, x, y, z), omega body) of the output."""
+        e = self.e
+        p = x[P_:P_ + 3] - e[DP:DP + 3]
+        v = x[V_:V_ + 3] - e[DV:DV + 3]
+        q = quat_mul(quat_exp(-e[DT:DT + 3]), x[Q_:Q_ + 4])
+        q = q / np.linalg.norm(q)
+        bg = x[BG_:BG_ + 3] - e[DBG:DBG + 3]
+        rate = np.zeros(3) if self._rate is None else self._rate
+        return p, v, q, rate - bg

@@ -13,6 +13,10 @@
   ``EKF_GYR_NSE``, far above the datasheets' white noise (what the filter does not model).
 * The magnetometer's hard-iron offsets ``MAG_OFS_*`` are removed (its calibration, as
   ArduPilot's COMPASS_OFS; the SITL simulates the same offsets).
+* What the controller flies on is the filter's estimate through an output predictor
+  (``OutputPredictor``): each measurement's correction spread over ``OutputSettings.tau_s``
+  and the body rates low-passed, so the DVL's and magnetometer's updates do not reach the
+  thrusters as steps (docs/estimator.md). ``filter_sample()`` is the filter's own.
 * Every rejection (the links' and the filter's: gated, (0, 0, 0) DVL reports, non-finite
   values) is counted by kind and reason; each new kind is said once.
 """
@@ -24,7 +28,15 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from autopilot.core.estimator import Estimator, EstimatorSettings, Result
+from autopilot.core.estimator import (
+    Estimator,
+    EstimatorSettings,
+    OutputPredictor,
+    OutputSettings,
+    Result,
+    euler_of,
+    rotation,
+)
 from autopilot.vehicle.nav_input import NavSample
 from autopilot.vehicle.param_registry import ParamSet
 from autopilot.vehicle.sensor_input import (
@@ -67,8 +79,9 @@ def estimator_settings(p: ParamSet) -> EstimatorSettings:
 
 
 class Navigator:
-    def __init__(self, p: ParamSet) -> None:
+    def __init__(self, p: ParamSet, output: OutputSettings | None = None) -> None:
         self.source = int(p["NAV_SOURCE"])
+        self.output = OutputPredictor(output)
         self.mag_offset = np.array([p["MAG_OFS_X"], p["MAG_OFS_Y"], p["MAG_OFS_Z"]])
         self.est = Estimator(estimator_settings(p), p["IMU_RATE"])
         self.rejections = Rejections()
@@ -93,13 +106,25 @@ class Navigator:
             if not self.aligned:
                 self._collect(s)
                 return None
-            return self._count("imu", self.est.predict(s.t, f64(s.gyro), f64(s.accel)), s.t)
+            t_prev = self.est.t
+            gyro, accel = f64(s.gyro), f64(s.accel)
+            r = self.est.predict(s.t, gyro, accel)
+            if r.accepted:
+                self.output.predict(self.est.t - t_prev, self.est.x, gyro, accel)
+            return self._count("imu", r, s.t)
         if not self.aligned:
             if isinstance(s, MagSample):
                 self._field.append(f64(s.field_body) - self.mag_offset)
             elif isinstance(s, DepthSample):
                 self._depth = s.depth_m
             return None
+        x_before = self.est.x.copy()
+        got = self._update(s)
+        if got is not None and got.accepted:
+            self.output.correct(x_before, self.est.x)
+        return got
+
+    def _update(self, s: Sample) -> Result | None:
         if isinstance(s, DepthSample):
             return self._count("depth", self.est.update_depth(s.t, s.depth_m, s.var), s.t)
         if isinstance(s, MagSample):
@@ -130,6 +155,7 @@ class Navigator:
         phi, theta, psi = self.est.align(s.t, np.mean(self._accel, axis=0),
                                          np.mean(self._field, axis=0),
                                          p_ned=np.array([0.0, 0.0, self._depth]))
+        self.output.reset()
         self.events.append(f"navigation: {SOURCE_NAMES[self.source]} aligned: roll "
                            f"{math.degrees(phi):.1f} deg, pitch {math.degrees(theta):.1f} deg, "
                            f"heading {math.degrees(psi):.1f} deg, depth {self._depth:.2f} m")
@@ -143,7 +169,17 @@ class Navigator:
         return r
 
     def sample(self) -> NavSample | None:
-        """The estimate as the controller's navigation sample, None before alignment."""
+        """The controller's navigation sample (the output predictor's state), None before
+        alignment."""
+        e = self.est
+        if not e.initialised:
+            return None
+        p, v, q, omega = self.output.state(e.x)
+        R = rotation(q)
+        return NavSample(e.t, np.array([*p, *euler_of(R)]), np.array([*(R.T @ v), *omega]))
+
+    def filter_sample(self) -> NavSample | None:
+        """The filter's own estimate (its newest state, every correction applied at once)."""
         e = self.est
         if not e.initialised:
             return None
