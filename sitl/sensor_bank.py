@@ -8,11 +8,13 @@ the depth sensor (air_data.StaticPressure + StaticTemperature); the DVL's report
 TCP JSON API (sitl/dvl_server.py) once their transmission time has come. So in lockstep the
 samples of a step reach the autopilot before the navigation solution of its end.
 
-On when NAV_SOURCE is 1 or SITL_SENSORS is 1 (``enabled``).
+On when NAV_SOURCE is 1 or SITL_SENSORS is 1 (``enabled``). In process (``uuv-sim``, no
+I/O: sitl/onboard_nav.py) the DVL's lines go to a ``DvlSink`` instead of the TCP server.
 """
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Callable
 from typing import Any
@@ -28,20 +30,44 @@ from sitl.truth import Schedule, StepMotion
 DR_RATE = 5.0  # Hz, the A50's dead-reckoning report ("expected update rate is 5 Hz")
 
 
+class DvlSink:
+    """The DVL server's place in process: each report, as the JSON line the A50 sends, to a
+    function (no socket, no commands)."""
+
+    port = 0
+    connections = 0
+    commands = 0
+
+    def __init__(self, sink: Callable[[str], object]) -> None:
+        self.sink = sink
+
+    def broadcast(self, report: dict[str, Any]) -> None:
+        self.sink(json.dumps(report))
+
+    def service(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
 def enabled(params: ParamSet) -> bool:
     return int(params["NAV_SOURCE"]) == 1 or int(params["SITL_SENSORS"]) == 1
 
 
 class SensorBank:
     def __init__(self, params: ParamSet, publish: Callable[[Any], object],
-                 epoch_unix: float | None = None) -> None:
+                 epoch_unix: float | None = None,
+                 dvl_sink: Callable[[str], object] | None = None) -> None:
         self.publish = publish
         self.dt = params["SIM_DT"]
         self.imu = ImuSim(params)
         self.mag = MagSim(params)
         self.baro = BaroSim(params)
         self.dvl = DvlSim(params, time.time() if epoch_unix is None else epoch_unix)
-        self.dvl_server = DvlServer(self.dvl, int(params["DVL_PORT"]))
+        self.dvl_server: DvlServer | DvlSink = (
+            DvlServer(self.dvl, int(params["DVL_PORT"])) if dvl_sink is None
+            else DvlSink(dvl_sink))
         self._imu_at = Schedule(self.imu.rate)
         self._mag_at = Schedule(self.mag.rate)
         self._baro_at = Schedule(self.baro.rate)

@@ -1,4 +1,11 @@
-"""``uuv-sim``: the in-process simulation (plant + ANTSMC/PID + mixer, no I/O but logs)."""
+"""``uuv-sim``: the in-process simulation (plant + ANTSMC/PID + mixer, no I/O but logs).
+
+``--set NAV_SOURCE=1``: the controller flies on the onboard estimator fed by the simulated
+sensors, in process and step by step (sitl/onboard_nav.py; the compiled kernel stays on the
+ideal state). The metrics are then those of the flight from the moment the estimator had
+converged and the trajectory began (as ``uuv-autopilot --arm-on-start``), plus the
+estimation figures. ``--runs`` runs the seeds one after another (docs/sim.md).
+"""
 
 from __future__ import annotations
 
@@ -19,6 +26,7 @@ from autopilot.cli_common import (
     stop_signals_held,
 )
 from autopilot.core.currents import CURRENT_MODEL_NAMES
+from autopilot.core.model import Vec
 from autopilot.core.reference import TRAJECTORIES
 from autopilot.links.csv_log import COLUMNS, rows_from_arrays, write_csv
 from autopilot.links.parm_file import ParamFileError
@@ -28,8 +36,15 @@ from autopilot.vehicle.param_registry import ParamError, ParamSet
 from sitl.batch import BatchResult, concat, simulate_batch_parallel
 from sitl.campaign_report import distribution_plot, summary, write_runs_csv
 from sitl.figures import write_figures
-from sitl.metrics import RunMetrics, compute_metrics
-from sitl.simulation import CONTROLLERS, INTEGRATOR_NAMES, SimResult, SimulationDiverged, simulate
+from sitl.metrics import RunMetrics, compute_metrics, metric_vector
+from sitl.simulation import (
+    CONTROLLERS,
+    INTEGRATOR_NAMES,
+    SimResult,
+    SimulationDiverged,
+    simulate,
+    simulate_on_sensors,
+)
 
 PROG = "uuv-sim"
 
@@ -99,9 +114,48 @@ def format_metrics(m: RunMetrics, title: str) -> str:
     return "\n".join(lines)
 
 
+SENSOR_MIN_DURATION = 2.0  # s: the estimator's 1 s static alignment and its convergence
+
+
+def _flown(r: SimResult) -> tuple[slice, Vec]:
+    """The steps from the trajectory's start, and their time since it."""
+    k0 = int(round(r.t_start / r.dt))
+    return slice(k0, None), r.t[k0:] - r.t_start
+
+
 def result_metrics(params: ParamSet, r: SimResult) -> RunMetrics:
-    return compute_metrics(config.vehicle_model(params), r.t, r.eta, r.eta_d, r.thrust,
-                           r.saturated, r.s, r.vc_ned)
+    """The run's metrics; on sensors, of the flight from the trajectory's start."""
+    k, t = _flown(r)
+    return compute_metrics(config.vehicle_model(params), t, r.eta[k], r.eta_d[k], r.thrust[k],
+                           r.saturated[k], r.s[k], r.vc_ned[k])
+
+
+def format_navigation(r: SimResult) -> str:
+    """On sensors: the estimation error (estimate - truth) and drift after the start."""
+    assert r.eta_hat is not None and r.nu_hat is not None
+    k, t = _flown(r)
+    err = r.eta_hat[k] - r.eta[k]
+    horiz = np.hypot(err[:, 0], err[:, 1])
+    dist = float(np.sum(np.hypot(np.diff(r.eta[k, 0]), np.diff(r.eta[k, 1]))))
+    speed = r.nu_hat[k, :3] - r.nu[k, :3]
+    deg = 180.0 / math.pi
+    psi = (err[:, 5] + math.pi) % (2 * math.pi) - math.pi
+    rows = [
+        ("estimator converged, trajectory start", f"{r.t_start:.2f} s"),
+        ("horizontal estimation error RMSE", f"{math.sqrt(float(np.mean(horiz ** 2))):.4f} m"),
+        ("depth estimation error RMSE", f"{math.sqrt(float(np.mean(err[:, 2] ** 2))) * 1000:.2f}"
+                                        " mm"),
+        ("heading estimation error RMSE",
+         f"{math.sqrt(float(np.mean(psi ** 2))) * deg:.3f} deg"),
+        ("body velocity error RMSE (u, v, w)",
+         ", ".join(f"{math.sqrt(float(np.mean(speed[:, i] ** 2))) * 1000:.2f}"
+                   for i in range(3)) + " mm/s"),
+        ("horizontal drift at the end",
+         f"{horiz[-1]:.3f} m over {dist:.1f} m ({100 * horiz[-1] / max(dist, 1e-9):.2f} %)"),
+    ]
+    title = f"navigation on sensors (NAV_SOURCE 1), {t[-1] + r.dt:g} s flown"
+    width = max(len(a) for a, _ in rows)
+    return "\n".join([title, "-" * len(title)] + [f"{a:<{width}}  {b}" for a, b in rows])
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -124,13 +178,26 @@ def run(args: argparse.Namespace) -> int:
     problems = parameter_problems(params)
     if problems:
         fail(PROG, "; ".join(problems))
+    source = int(params["NAV_SOURCE"])
+    if source == 2:
+        fail(PROG, "NAV_SOURCE 2 (external odometry) is not simulated in process; "
+                   "use uuv-stack --set NAV_SOURCE=2")
+    if source == 1 and args.duration <= SENSOR_MIN_DURATION:
+        fail(PROG, f"--duration must exceed {SENSOR_MIN_DURATION:g} s with NAV_SOURCE 1 (the "
+                   f"estimator aligns at rest first), got {args.duration:g}")
     if args.runs is not None:
         return run_batch(args, params)
     if args.duration < params["SIM_DT"]:
         fail(PROG, f"--duration {args.duration:g} s is shorter than one step "
                    f"({params['SIM_DT']:g} s)")
     try:
-        result = simulate(params, args.duration, args.controller, args.scenario)
+        if source == 1:
+            result, nav = simulate_on_sensors(params, args.duration, args.controller,
+                                              args.scenario)
+            if not args.quiet:
+                print(format_navigation(result) + "\n" + nav.summary() + "\n")
+        else:
+            result = simulate(params, args.duration, args.controller, args.scenario)
     except SimulationDiverged as exc:
         fail(PROG, f"simulation diverged: {exc}", code=1)
     try:
@@ -170,6 +237,8 @@ def run_batch(args: argparse.Namespace, params: ParamSet) -> int:
         fail(PROG, "--log and --plots are for single runs; --runs writes --runs-csv")
     first = int(params["SIM_SEED"])
     seeds = list(range(first, first + args.runs))
+    if int(params["NAV_SOURCE"]) == 1:
+        return run_batch_on_sensors(args, params, seeds)
     n_steps = int(round(args.duration / params["SIM_DT"]))
     columns: dict[str, float | str] = {"controller": args.controller, **{
         n: params[n] for n in ("CUR_MU", "CUR_KAPPA", "CUR_SIGMA", "SIM_DT", "SIM_INTEG",
@@ -202,6 +271,53 @@ def run_batch(args: argparse.Namespace, params: ParamSet) -> int:
     except Stopped as stop:
         return stopped_batch(stop, args, parts, columns, written)
     return 0
+
+
+def run_batch_on_sensors(args: argparse.Namespace, params: ParamSet, seeds: list[int]) -> int:
+    """--runs with NAV_SOURCE 1: the stepwise runs on sensors, one seed after another (each
+    seed draws the sensors' noise, the current and the turn-on biases); the same CSV and
+    summary as the compiled campaigns, the metrics from each run's trajectory start."""
+    columns: dict[str, float | str] = {"controller": args.controller, "NAV_SOURCE": 1.0}
+    rows = []
+    model = config.vehicle_model(params)
+    try:
+        for seed in seeds:
+            p = params.copy()
+            p.set("SIM_SEED", seed)
+            try:
+                r, _ = simulate_on_sensors(p, args.duration, args.controller, args.scenario)
+            except SimulationDiverged as exc:
+                fail(PROG, f"seed {seed}: simulation diverged: {exc}", code=1)
+            k, t = _flown(r)
+            rows.append(metric_vector(model, t, r.eta[k], r.eta_d[k], r.thrust[k],
+                                      r.saturated[k], r.s[k], r.vc_ned[k]))
+            if not args.quiet:
+                print(f"seed {seed}: " + format_navigation(r).splitlines()[3].strip(),
+                      file=sys.stderr)
+    except Stopped as stop:
+        print(f"{PROG}: stopped by {stop.name} after {len(rows)} of {len(seeds)} runs; "
+              "nothing written", file=sys.stderr)
+        return stop.exit_code
+    result = batch_result(seeds, np.array(rows))
+    try:
+        with stop_signals_held():
+            write_runs_csv(args.runs_csv, result, columns)
+        if args.runs_plot:
+            distribution_plot(args.runs_plot, result)
+    except OSError as exc:
+        fail(PROG, f"cannot write output: {exc.filename}: {exc.strerror}", code=1)
+    if not args.quiet:
+        print(summary(result))
+    return 0
+
+
+def batch_result(seeds: list[int], M: np.ndarray) -> BatchResult:
+    """Rows in the metric order of sitl.metrics (METRICS) as a BatchResult."""
+    return BatchResult(seeds=np.asarray(seeds), rmse_pos=M[:, 0], max_pos_err=M[:, 1],
+                       max_att_err=M[:, 2:5], reach_time=M[:, 5], sat_fraction=M[:, 6],
+                       chattering=M[:, 7], mean_sq_thrust=M[:, 8],
+                       peak_disturbance=M[:, 9:15], exceeded_authority=M[:, 15] > 0.5,
+                       final_eta=M[:, 16:22])
 
 
 def stopped_batch(stop: Stopped, args: argparse.Namespace, parts: list[BatchResult],

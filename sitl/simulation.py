@@ -8,6 +8,13 @@ the current v_c[k]. Row k of the result holds exactly that (the CSV contract of
 ``simulate`` is the compiled loop ``sitl.kernel.run``; ``simulate_stepwise`` drives the same
 functions one step at a time through ``ControlLoop`` and ``PlantRunner``, as the autopilot and
 ``uuv-sitl`` do: the two give the same bits (tests/test_numerics.py).
+
+``simulate_on_sensors`` (NAV_SOURCE 1) is the stepwise loop with the controller on the
+onboard estimator instead of the true state: after each plant step the simulated sensors
+sample the motion and feed the estimator (sitl/onboard_nav.py); thrust is zero until the
+estimator has aligned and converged, then the trajectory starts from the estimated pose, as
+``uuv-autopilot --arm-on-start`` does. The compiled kernel (``simulate``) stays on the ideal
+state.
 """
 
 from __future__ import annotations
@@ -21,10 +28,14 @@ from autopilot.core.model import Vec
 from autopilot.vehicle.control_loop import CONTROLLERS, ControlLoop
 from autopilot.vehicle.param_registry import ParamSet
 from sitl import kernel
+from sitl.onboard_nav import OnboardNav
 from sitl.plant_runner import INTEGRATOR_NAMES, PlantRunner, SimulationDiverged
+from sitl.truth import StepMotion
 
 __all__ = ["CONTROLLERS", "INTEGRATOR_NAMES", "SimResult", "SimulationDiverged", "simulate",
-           "simulate_stepwise"]
+           "simulate_on_sensors", "simulate_stepwise"]
+
+SD_NAMES = ("sd_x", "sd_y", "sd_z", "sd_phi", "sd_theta", "sd_psi", "sd_u", "sd_v", "sd_w")
 
 
 @dataclass(frozen=True)
@@ -41,6 +52,14 @@ class SimResult:
     dt: float
     controller: str
     seed: int
+    # on sensors (NAV_SOURCE 1): the estimate the controller flew on, its sd (SD_NAMES), NaN
+    # before alignment; t_start the time the trajectory began (0 on the ideal state)
+    eta_hat: Vec | None = None  # (N, 6)
+    nu_hat: Vec | None = None  # (N, 6)
+    sd: Vec | None = None  # (N, 9)
+    eta_filter: Vec | None = None  # (N, 6) the filter's own estimate (eta_hat is smoothed)
+    nu_filter: Vec | None = None  # (N, 6)
+    t_start: float = 0.0
 
 
 def _steps(params: ParamSet, duration: float) -> int:
@@ -93,5 +112,58 @@ def simulate_stepwise(params: ParamSet, duration: float, controller: str = "ants
         out["thrust"][k], out["K1"][k], out["s"][k] = c.thrust, c.K1, c.s
         sat_log[k], vc_log[k] = c.saturated, plant.current_ned()
         plant.step(c.thrust)
-    return SimResult(t=np.arange(n) * plant.dt, saturated=sat_log, vc_ned=vc_log, dt=plant.dt,
-                     controller=controller, seed=plant.seed, **out), plant
+    return SimResult(t=np.arange(n) * plant.dt, eta=out["eta"], nu=out["nu"],
+                     eta_d=out["eta_d"], thrust=out["thrust"], saturated=sat_log,
+                     K1=out["K1"], s=out["s"], vc_ned=vc_log, dt=plant.dt,
+                     controller=controller, seed=plant.seed), plant
+
+
+def simulate_on_sensors(params: ParamSet, duration: float, controller: str = "antsmc",
+                        scenario: str = "paper-helix") -> tuple[SimResult, OnboardNav]:
+    """The stepwise loop flown on the onboard estimator (NAV_SOURCE 1); also returns the
+    navigation (its Navigator, rejection counts and sensor bank)."""
+    plant = PlantRunner(params)
+    n = _steps(params, duration)
+    loop = ControlLoop(params, controller, scenario)
+    nav = OnboardNav(params)
+    hat_names = ("eta_hat", "nu_hat", "eta_filter", "nu_filter")
+    out = {k: np.full((n, 6), np.nan) for k in ("eta", "nu", "eta_d", "thrust", "K1", "s",
+                                                 *hat_names)}
+    sd = np.full((n, 9), np.nan)
+    sat_log = np.zeros((n, 6), dtype=bool)
+    vc_log = np.empty((n, 3))
+    zero = np.zeros(6)
+    t_start = float("nan")
+    for k in range(n):
+        t = plant.t
+        est = nav.sample()
+        thrust: Vec = zero
+        if est is not None:
+            out["eta_hat"][k], out["nu_hat"][k] = est.eta, est.nu
+            raw = nav.navigator.filter_sample()
+            assert raw is not None
+            out["eta_filter"][k], out["nu_filter"][k] = raw.eta, raw.nu
+            d = nav.navigator.est.sd()
+            sd[k] = [d[name] for name in SD_NAMES]
+            if not loop.started and nav.ready():
+                loop.start(t, est.eta)
+                t_start = t
+            if loop.started:
+                c = loop.step(t, est.eta, est.nu)
+                thrust = c.thrust
+                out["eta_d"][k], out["K1"][k], out["s"][k] = c.ref.eta, c.K1, c.s
+                sat_log[k] = c.saturated
+        out["eta"][k], out["nu"][k], out["thrust"][k] = plant.eta, plant.nu, thrust
+        vc_log[k] = plant.current_ned()
+        eta0, nu0 = plant.eta, plant.nu
+        plant.step(thrust)
+        nav.after_step(StepMotion(t, plant.dt, eta0, nu0, plant.eta, plant.nu),
+                       list(map(float, thrust)))
+    if not np.isfinite(t_start):
+        raise SimulationDiverged(f"the estimator did not converge in {duration:g} s")
+    return SimResult(t=np.arange(n) * plant.dt, eta=out["eta"], nu=out["nu"],
+                     eta_d=out["eta_d"], thrust=out["thrust"], saturated=sat_log,
+                     K1=out["K1"], s=out["s"], vc_ned=vc_log, dt=plant.dt,
+                     controller=controller, seed=plant.seed, eta_hat=out["eta_hat"],
+                     nu_hat=out["nu_hat"], sd=sd, eta_filter=out["eta_filter"],
+                     nu_filter=out["nu_filter"], t_start=t_start), nav

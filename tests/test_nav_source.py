@@ -1,6 +1,7 @@
 """The navigation source (issue 16): ``NAV_SOURCE`` is switched on a disarmed vehicle only (while
 armed a PARAM_SET of it is refused with the reason and answered with the value in force), and
-the helix flown on the onboard estimator in lockstep SITL."""
+the helix flown on the onboard estimator in lockstep SITL and in process (``uuv-sim --set
+NAV_SOURCE=1``, the same simulated sensors, link decoders and estimator, no I/O)."""
 
 from __future__ import annotations
 
@@ -9,8 +10,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from autopilot.links.csv_log import read_csv
+from autopilot.vehicle.param_registry import ParamSet
+from sitl.simulation import SimResult, simulate_on_sensors
 from tests.conftest import run_cli
 from tests.mavclient import free_udp_port, mavutil
 from tests.test_mavlink_guided import guided_armed
@@ -44,7 +48,11 @@ def test_helix_flown_on_the_vehicles_own_sensors(tmp_path: Path, figure) -> None
 
     * true position RMSE after 20 s <= 0.25 m (measured 0.14 m) and depth RMSE <= 3 cm;
     * horizontal drift of the estimate <= 1 % of the distance travelled (measured 0.3 %);
-    * the estimate tracks its own reference within 2 cm RMSE (measured 1.3-1.8 mm per axis).
+    * the estimate tracks its own reference within 2 cm RMSE (measured 1.3-1.8 mm per axis);
+    * chattering (max |T_i[k+1] - T_i[k]| after 20 s) <= 2 N per step: the controller flies on
+      the output predictor (docs/estimator.md), so the DVL's and the magnetometer's updates
+      reach it as ramps over 0.5 s and the gyro noise through a 10 Hz low-pass; on the
+      filter's own state it was 9.1 N (each DVL update a velocity step).
     """
     proc = run_cli("uuv-stack", "--speedup", "0", "--duration", "100", "--currents", "off",
                    "--set", "NAV_SOURCE=1", "--set", "SIM_INTEG=1", "--arm-on-start",
@@ -74,10 +82,84 @@ def test_helix_flown_on_the_vehicles_own_sensors(tmp_path: Path, figure) -> None
     assert depth <= 0.03, depth
     assert drift <= 0.01 * dist, (drift, dist)
     assert own <= 0.02, own
+    assert chatter <= 2.0, chatter
     figure(f"helix on sensors (NAV_SOURCE 1, lockstep, 100 s): true position RMSE after 20 s "
            f"{rmse:.3f} m, depth {depth * 100:.2f} cm, drift {drift:.3f} m over {dist:.1f} m "
            f"({100 * drift / dist:.2f} %), estimate to its reference {own * 1000:.1f} mm; "
-           f"chattering {chatter:.1f} N/step (issue 16 asks 2: not met yet)")
+           f"chattering {chatter:.2f} N/step (issue 16: at most 2)")
+
+
+def helix_figures(r: SimResult) -> dict[str, float]:
+    """Issue 16's figures of an in-process run on sensors (as the lockstep test computes them
+    from the two CSV logs): true position and depth RMSE after 20 s of flight, drift of the
+    estimate over the distance, the estimate's RMSE to its own reference (worst axis), and
+    chattering, the largest |T_i[k+1] - T_i[k]| after 20 s."""
+    assert r.eta_hat is not None
+    flying = np.isfinite(r.eta_d[:, 0])
+    after = flying & (r.t > r.t_start + 20.0)
+    err = np.linalg.norm(r.eta[:, :3] - r.eta_d[:, :3], axis=1)[after]
+    dist = float(np.sum(np.hypot(np.diff(r.eta[flying, 0]), np.diff(r.eta[flying, 1]))))
+    return {
+        "rmse": float(np.sqrt(np.mean(err ** 2))),
+        "depth": float(np.sqrt(np.mean((r.eta[after, 2] - r.eta_d[after, 2]) ** 2))),
+        "drift": float(np.hypot(*(r.eta_hat[-1, :2] - r.eta[-1, :2]))) / dist,
+        "own": max(float(np.sqrt(np.mean((r.eta_hat[after, i] - r.eta_d[after, i]) ** 2)))
+                   for i in range(3)),
+        "chatter": float(np.abs(np.diff(r.thrust, axis=0))[after[1:]].max()),
+        "dist": dist,
+    }
+
+
+def sensor_params(seed: int) -> ParamSet:
+    p = ParamSet()
+    for name, value in (("NAV_SOURCE", 1), ("SIM_INTEG", 1), ("CUR_MODEL", 0),
+                        ("SIM_SEED", seed)):
+        p.set(name, value)
+    return p
+
+
+def test_helix_on_sensors_in_process(figure) -> None:
+    """The lockstep test's flight in process (sitl/onboard_nav.py), seeds 1 and 2, each seed a
+    new draw of every sensor's noise and turn-on biases. Same bounds (issue 16): true
+    position RMSE after 20 s <= 0.25 m (measured 0.126 and 0.177 m), depth RMSE <= 3 cm
+    (2 mm), drift <= 1 % (0.3-0.4 %), the estimate to its reference <= 2 cm (2.5, 5.8 mm),
+    chattering <= 2 N per step (0.63, 0.53 N; 8.9 and 9.7 N on the filter's own state). The
+    true error is almost all estimation error (the horizontal estimate's error RMSE 0.13 and
+    0.18 m: the heading's, from the thrusters' field on the magnetometer, docs/sensors.md)."""
+    for seed in (1, 2):
+        r, nav = simulate_on_sensors(sensor_params(seed), 100.0)
+        f = helix_figures(r)
+        assert 1.0 <= r.t_start <= 3.0  # 1 s static alignment, then convergence
+        assert f["rmse"] <= 0.25, f
+        assert f["depth"] <= 0.03, f
+        assert f["drift"] <= 0.01, f
+        assert f["own"] <= 0.02, f
+        assert f["chatter"] <= 2.0, f
+        assert f["dist"] == pytest.approx(49.7, rel=0.02)
+        assert nav.navigator.rejections.total("dvl") > 0  # the A50's (0, 0, 0) fault, counted
+        figure(f"helix on sensors in process, seed {seed}: true RMSE {f['rmse']:.3f} m, depth "
+               f"{f['depth'] * 100:.2f} cm, drift {100 * f['drift']:.2f} %, own "
+               f"{f['own'] * 1000:.1f} mm, chattering {f['chatter']:.2f} N/step")
+
+
+def test_uuv_sim_on_sensors_and_its_bad_values() -> None:
+    """``uuv-sim --set NAV_SOURCE=1`` flies on the in-process sensors and estimator and prints
+    the estimation figures with its metrics; what it cannot do is one line and exit code 2:
+    NAV_SOURCE 2 (odometry is not simulated in process), too short a flight to align, and an
+    out-of-range NAV_SOURCE (the parameter schema's 0-2)."""
+    ok = run_cli("uuv-sim", "--set", "NAV_SOURCE=1", "--duration", "8", "--currents", "off",
+                 "--integrator", "rk4", timeout=300)
+    assert ok.returncode == 0, ok.stderr[-2000:]
+    assert "navigation on sensors (NAV_SOURCE 1)" in ok.stdout
+    assert "horizontal estimation error RMSE" in ok.stdout and "chattering index" in ok.stdout
+    assert "estimator fused: depth" in ok.stdout
+    for bad, why in ((("--set", "NAV_SOURCE=2"), "NAV_SOURCE 2"),
+                     (("--set", "NAV_SOURCE=1", "--duration", "1.5"), "must exceed 2 s"),
+                     (("--set", "NAV_SOURCE=3"), "NAV_SOURCE")):
+        proc = run_cli("uuv-sim", *bad, "--quiet")
+        assert proc.returncode == 2, (bad, proc.stderr)
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("uuv-sim: error:") and why in lines[0]
 
 
 def free_tcp_port() -> int:
