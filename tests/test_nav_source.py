@@ -121,11 +121,12 @@ def sensor_params(seed: int) -> ParamSet:
 def test_helix_on_sensors_in_process(figure) -> None:
     """The lockstep test's flight in process (sitl/onboard_nav.py), seeds 1 and 2, each seed a
     new draw of every sensor's noise and turn-on biases. Same bounds (issue 16): true
-    position RMSE after 20 s <= 0.25 m (measured 0.126 and 0.177 m), depth RMSE <= 3 cm
-    (2 mm), drift <= 1 % (0.3-0.4 %), the estimate to its reference <= 2 cm (2.5, 5.8 mm),
-    chattering <= 2 N per step (0.63, 0.53 N; 8.9 and 9.7 N on the filter's own state). The
-    true error is almost all estimation error (the horizontal estimate's error RMSE 0.13 and
-    0.18 m: the heading's, from the thrusters' field on the magnetometer, docs/sensors.md)."""
+    position RMSE after 20 s <= 0.25 m (measured 0.038 and 0.095 m), depth RMSE <= 3 cm
+    (2 mm), drift <= 1 % (0.11, 0.22 %), the estimate to its reference <= 2 cm (2.9, 5.9 mm),
+    chattering <= 2 N per step (0.60, 0.58 N; 8.9 and 9.7 N on the filter's own state). The
+    true error is almost all estimation error: mostly the heading's bias from the thrusters'
+    field on the magnetometer (docs/sensors.md, about 0.5 deg), which the filter does not
+    model (docs/estimator.md)."""
     for seed in (1, 2):
         r, nav = simulate_on_sensors(sensor_params(seed), 100.0)
         f = helix_figures(r)

@@ -75,7 +75,9 @@ def accuracy(seeds: range, fix_period: float = float("inf")) -> None:
 ONBOARD_AXES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w")
 
 
-def onboard_fractions(seed: int, duration: float = 100.0) -> tuple[np.ndarray, dict[str, float]]:
+def onboard_fractions(seed: int, duration: float = 100.0,
+                      overrides: dict[str, float] | None = None
+                      ) -> tuple[np.ndarray, dict[str, float]]:
     """One closed-loop helix on the vehicle's own path (NAV_SOURCE 1 in process: the SITL's
     sensors, the links' decoders, the Navigator's filter with the vehicle's parameters,
     currents off, RK4): per 10 Hz sample after the start + 1 s, whether each axis's true error
@@ -83,7 +85,7 @@ def onboard_fractions(seed: int, duration: float = 100.0) -> tuple[np.ndarray, d
     run's figures (true RMSE, horizontal estimation RMSE, drift)."""
     p = ParamSet()
     for name, value in (("NAV_SOURCE", 1), ("SIM_INTEG", 1), ("CUR_MODEL", 0),
-                        ("SIM_SEED", seed)):
+                        ("SIM_SEED", seed), *(overrides or {}).items()):
         p.set(name, value)
     r, _ = simulate_on_sensors(p, duration)
     assert r.eta_filter is not None and r.nu_filter is not None and r.sd is not None
@@ -103,12 +105,12 @@ def onboard_fractions(seed: int, duration: float = 100.0) -> tuple[np.ndarray, d
     return within, {"true_rmse": true, "est_rmse_h": horiz, "drift_pct": 100 * drift}
 
 
-def onboard(seeds: range, duration: float) -> None:
+def onboard(seeds: range, duration: float, overrides: dict[str, float]) -> None:
     """``--onboard``: onboard_fractions per seed, then pooled."""
     pooled = []
     print("seed  true_rmse  est_rmse_h  drift%  " + "  ".join(f"{a:>5s}" for a in ONBOARD_AXES))
     for seed in seeds:
-        w, f = onboard_fractions(seed, duration)
+        w, f = onboard_fractions(seed, duration, overrides)
         pooled.append(w)
         print(f"{seed:4d}  {f['true_rmse']:9.3f}  {f['est_rmse_h']:10.3f}  {f['drift_pct']:6.3f}  "
               + "  ".join(f"{float(np.mean(w[:, i])):5.3f}" for i in range(9)), flush=True)
@@ -126,11 +128,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--onboard", type=int, nargs=2, metavar=("FIRST", "LAST"),
                     help="instead: consistency per seed of the vehicle's own estimator in the "
                     "closed-loop helix (uuv-sim's NAV_SOURCE 1 path)")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="with --onboard: a parameter over the defaults (repeatable)")
     ap.add_argument("--fixes", action="store_true",
                     help="with --accuracy: USBL-style fixes at 1 Hz (0.3 m, 0.5 s late)")
     a = ap.parse_args(argv)
     if a.onboard:
-        onboard(range(a.onboard[0], a.onboard[1] + 1), a.duration)
+        sets = dict(item.split("=", 1) for item in a.set)
+        onboard(range(a.onboard[0], a.onboard[1] + 1), a.duration,
+                {k: float(v) for k, v in sets.items()})
         return 0
     if a.accuracy:
         accuracy(range(a.accuracy[0], a.accuracy[1] + 1), 1.0 if a.fixes else float("inf"))

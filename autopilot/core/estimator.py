@@ -78,6 +78,7 @@ class EstimatorSettings:
     init_heading_sd: float = math.radians(5.0)  # rad
     init_gyro_bias_sd: float = math.radians(0.2)  # rad/s
     init_accel_bias_sd: float = 0.03  # m/s^2
+    align_tilt_sd: float = 2.0e-4  # rad, levelling noise of a static alignment besides the bias
     # magnetometer: the Earth field at the site, in the units of the samples
     mag_declination: float = 0.0  # rad, east of true north positive
     mag_inclination: float = math.radians(60.0)  # rad, down positive
@@ -614,6 +615,18 @@ class Estimator:
         q = quat_from_euler(phi, theta, psi)
         self.initialise(t, np.zeros(3) if p_ned is None else np.asarray(p_ned, dtype=float),
                         np.zeros(3), np.array([q[1], q[2], q[3], q[0]]), heading_sd)
+        # At rest the accelerometer bias is the tilt's alias: with the bias estimate 0, the
+        # levelled specific force hides a bias error db_a as the tilt error
+        # [dth_x, dth_y] = J db_a, J = (1/g) [[0, 1, 0], [-1, 0, 0]] R (from f = R^T (I -
+        # [dth]x)(-g e_z) + b_a = R_hat^T (-g e_z)). So the prior is the bias's, mapped:
+        # P_thth = J P_bb J^T + the levelling noise, P_thb = J P_bb (not independent, which
+        # would claim the combination known better than either).
+        s, P = self.s, self._P[0]
+        J = (np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]) / s.gravity) @ rotation(q)
+        Pbb = P[DBA:DBA + 3, DBA:DBA + 3]
+        P[DT:DT + 2, DT:DT + 2] = J @ Pbb @ J.T + s.align_tilt_sd ** 2 * np.eye(2)
+        P[DT:DT + 2, DBA:DBA + 3] = J @ Pbb
+        P[DBA:DBA + 3, DT:DT + 2] = (J @ Pbb).T
         return phi, theta, psi
 
     # ------------------------------------------------------------ ring buffer
