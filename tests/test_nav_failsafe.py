@@ -8,10 +8,12 @@ drops the connection and lets the autopilot connect again."""
 
 from __future__ import annotations
 
+import json
 import math
 import socket
 import threading
 import time
+from collections.abc import Callable
 
 from autopilot.links.dvl_a50 import DvlA50Client
 from autopilot.vehicle.nav_health import OVER_S, NavMonitor
@@ -93,13 +95,14 @@ def test_a_silent_dvl_connection_is_closed_and_made_again() -> None:
 
 class Relay:
     """TCP relay client <-> target that can go quiet (forward nothing from the target, the
-    connection kept up) and drop its connections."""
+    connection kept up), drop its connections, and rewrite the target's lines (``edit``)."""
 
     def __init__(self, target_port: int) -> None:
         self.target = target_port
         self.srv = socket.create_server(("127.0.0.1", 0))
         self.port = int(self.srv.getsockname()[1])
         self.passing = True
+        self.edit: Callable[[bytes], bytes] | None = None
         self.socks: list[socket.socket] = []
         threading.Thread(target=self._accept, daemon=True).start()
 
@@ -121,10 +124,17 @@ class Relay:
                              daemon=True).start()
 
     def _pump(self, src: socket.socket, dst: socket.socket, gated: bool) -> None:
+        buf = b""
         try:
             while data := src.recv(65536):
-                if self.passing or not gated:
+                if not gated:
                     dst.sendall(data)
+                    continue
+                *lines, buf = (buf + data).split(b"\n")
+                edit = self.edit
+                out = b"".join((edit(x) if edit else x) + b"\n" for x in lines)
+                if self.passing and out:
+                    dst.sendall(out)
         except OSError:
             pass
         for s in (src, dst):
@@ -141,6 +151,27 @@ class Relay:
     def close(self) -> None:
         self.drop()
         self.srv.close()
+
+
+def dive_to_poshold(gcs) -> None:  # type: ignore[no-untyped-def]
+    """ALT_HOLD, arm (retried as a GCS does while the estimator converges), dive to 2 m on the
+    heave stick (PILOT_SPEED_DN 0.5 m/s), then POSHOLD once the DVL's velocity is fused."""
+    end = time.monotonic() + 30.0
+    while gcs.command(ml.MAV_CMD_DO_SET_MODE, 1, 2, 0).result != 0:  # ALT_HOLD
+        assert time.monotonic() < end, gcs.texts
+        time.sleep(0.2)
+    while gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1).result != 0:
+        assert time.monotonic() < end, gcs.texts
+        time.sleep(0.2)
+    end = time.monotonic() + 30.0
+    while gcs.recv("LOCAL_POSITION_NED").z < 2.0:
+        assert time.monotonic() < end
+        gcs.mav.manual_control_send(1, 0, 0, 0, 0, 0)
+    gcs.mav.manual_control_send(1, 0, 0, 500, 0, 0)  # neutral
+    end = time.monotonic() + 20.0
+    while gcs.command(ml.MAV_CMD_DO_SET_MODE, 1, 16, 0).result != 0:  # POSHOLD, aided
+        assert time.monotonic() < end, "\n".join(gcs.texts)
+        time.sleep(0.2)
 
 
 def test_the_estimator_failsafe_fires_without_velocity_aiding_and_clears(stack) -> None:
@@ -162,22 +193,7 @@ def test_the_estimator_failsafe_fires_without_velocity_aiding_and_clears(stack) 
                           "--set", "PILOT_SPEED_DN=0.5", "--dvl", f"127.0.0.1:{relay.port}")
         s.start_sitl(1.0, *nav)  # real time: 200 IMU samples a second to decode and fuse
         s.ap.wait_for("onboard estimator aligned", 30.0)
-        end = time.monotonic() + 30.0
-        while gcs.command(ml.MAV_CMD_DO_SET_MODE, 1, 2, 0).result != 0:  # ALT_HOLD
-            assert time.monotonic() < end, gcs.texts
-            time.sleep(0.2)
-        while gcs.command(ml.MAV_CMD_COMPONENT_ARM_DISARM, 1).result != 0:  # as a GCS retries
-            assert time.monotonic() < end, gcs.texts
-            time.sleep(0.2)
-        end = time.monotonic() + 30.0  # full down stick: PILOT_SPEED_DN 0.5 m/s, 4 s
-        while gcs.recv("LOCAL_POSITION_NED").z < 2.0:
-            assert time.monotonic() < end
-            gcs.mav.manual_control_send(1, 0, 0, 0, 0, 0)
-        gcs.mav.manual_control_send(1, 0, 0, 500, 0, 0)  # neutral
-        end = time.monotonic() + 20.0
-        while gcs.command(ml.MAV_CMD_DO_SET_MODE, 1, 16, 0).result != 0:  # POSHOLD, aided
-            assert time.monotonic() < end, "\n".join(gcs.texts)
-            time.sleep(0.2)
+        dive_to_poshold(gcs)
         est = gcs.recv("ESTIMATOR_STATUS", 10.0)
         assert est.flags & ml.ESTIMATOR_VELOCITY_HORIZ and 0.0 < est.pos_horiz_accuracy < 1.0
         st = gcs.recv("SYS_STATUS", 5.0)
@@ -207,5 +223,64 @@ def test_the_estimator_failsafe_fires_without_velocity_aiding_and_clears(stack) 
         gcs.wait_text("velocity aiding back (DVL)", 10.0)
         gcs.wait_text("Failsafe estimator cleared", 10.0)
         gcs.recv("EKF_STATUS_REPORT", 10.0, cond=lambda m: m.flags & ml.EKF_VELOCITY_HORIZ)
+    finally:
+        relay.close()
+
+
+def no_bottom_lock(line: bytes) -> bytes:
+    """The A50's velocity report as it is without bottom lock: velocity_valid false, altitude
+    -1, the beams invalid (Water Linked's protocol; other reports pass as they are)."""
+    try:
+        r = json.loads(line)
+    except ValueError:
+        return line
+    if r.get("type") != "velocity":
+        return line
+    r.update(velocity_valid=False, altitude=-1.0, vx=0.0, vy=0.0, vz=0.0)
+    for beam in r.get("transducers", []):
+        beam.update(beam_valid=False, distance=-1.0)
+    return json.dumps(r).encode()
+
+
+def test_twenty_seconds_without_bottom_lock_dead_reckon_and_recover(stack) -> None:
+    """POSHOLD at 2 m; for 20 s the DVL reports no bottom lock (its reports rewritten on the
+    way, as the A50 sends them without lock). Dead reckoning goes on: no failsafe (within the
+    default FS_NAV_VEL_TMO 30 s), the vehicle stays armed in POSHOLD, the loss is said and
+    EKF_STATUS_REPORT shows const-pos mode, and the horizontal position accuracy of
+    ESTIMATOR_STATUS grows (unaided, the position covariance grows with time). Once lock is
+    back, velocity aiding returns within 5 s and is said."""
+    s, gcs = stack(sitl=False)
+    assert s.ap is not None
+    dvl_port = free_tcp_port()
+    relay = Relay(dvl_port)
+    nav = ("--set", "NAV_SOURCE=1", "--set", f"DVL_PORT={dvl_port}", "--dvl-epoch", "0")
+    try:
+        s.ap.stop()
+        s.start_autopilot(*nav, "--set", "PILOT_SPEED_DN=0.5",
+                          "--dvl", f"127.0.0.1:{relay.port}")
+        s.start_sitl(1.0, *nav)
+        s.ap.wait_for("onboard estimator aligned", 30.0)
+        dive_to_poshold(gcs)
+        before = gcs.recv("ESTIMATOR_STATUS", 5.0).pos_horiz_accuracy
+        relay.edit = no_bottom_lock
+        gcs.wait_text("velocity aiding lost: no DVL velocity for 2 s, dead reckoning", 10.0)
+        lost = time.monotonic()
+        rep = gcs.recv("EKF_STATUS_REPORT", 5.0,
+                       cond=lambda m: m.flags & ml.EKF_CONST_POS_MODE)
+        assert not rep.flags & ml.EKF_VELOCITY_HORIZ
+        while time.monotonic() < lost + 18.0:
+            hb = gcs.recv("HEARTBEAT", 5.0)
+            assert hb.custom_mode == 16 and hb.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED
+        during = gcs.recv("ESTIMATOR_STATUS", 5.0).pos_horiz_accuracy
+        assert during > before, (before, during)
+        relay.edit = None  # lock back
+        back = time.monotonic()
+        gcs.wait_text("velocity aiding back (DVL)", 10.0)
+        # after 20 s the dead-reckoned velocity may be beyond the gate: reset to the DVL's
+        # (the estimator's velocity reset), said, or fused as it is
+        rep = gcs.recv("EKF_STATUS_REPORT", 5.0)
+        assert rep.flags & ml.EKF_VELOCITY_HORIZ, ("\n".join(gcs.texts), rep)
+        assert time.monotonic() - back <= 5.0
+        assert not any(t.startswith("Failsafe") for t in gcs.texts), "\n".join(gcs.texts)
     finally:
         relay.close()

@@ -100,6 +100,14 @@ class EstimatorSettings:
     gate_dvl: float = 16.27  # 3 dof
     gate_position: float = 16.27  # 3 dof
     gate_odometry: float = 27.88  # 9 dof
+    # velocity reset (as EKF3 resets its velocity when aiding resumes after a timeout): after
+    # this long without a velocity fused, two DVL reports in a row that the gate refuses but
+    # agree with each other (within vel_reset_agree, at most vel_reset_gap apart) replace the
+    # dead-reckoned velocity: its prior (and its correlations) is dropped, the report fused
+    vel_reset_after: float = 5.0  # s
+    vel_reset_gap: float = 1.0  # s
+    vel_reset_agree: float = 0.2  # m/s
+    vel_reset_sd: float = 10.0  # m/s, the prior the reset fuses against (~ none)
     # latency
     history_s: float = 1.0  # s of checkpoints kept (>= the largest measurement latency)
     future_tol_s: float = 0.02  # s a time of validity may lie after the newest IMU sample
@@ -527,6 +535,7 @@ class _Meas:
     z: Arr
     Rm: Arr
     accepted: bool = True
+    reset: bool = False  # a velocity reset: the velocity prior dropped before it is fused
 
 
 class Estimator:
@@ -557,6 +566,8 @@ class Estimator:
         self.test_ratios: dict[Kind, float] = {}
         self.last_nis: dict[Kind, float] = {}
         self._last_vel_aid = -math.inf
+        self._refused_dvl: tuple[float, Arr] | None = None  # the last gated DVL report
+        self.last_reset_gap = math.nan  # s without velocity aiding before the last reset
         self._no_freeze = np.zeros(self.n)
         self._mag_freeze = np.zeros(self.n)
         self._mag_freeze[_MAG_FROZEN] = 1.0
@@ -710,6 +721,13 @@ class Estimator:
         meas = _Meas(kind, t_valid, z, Rm)
         j = self._slot(k)
         r = self._fuse(meas, self._X[j], self._P[j], self._imu[j, :3], gate=True)
+        if r.reason == "gated" and kind == Kind.DVL and self._velocity_reset_due(t_valid, z):
+            meas.reset = True
+            self.last_reset_gap = t_valid - self._last_vel_aid
+            self._drop_velocity_prior(self._P[j])
+            got = self._fuse(meas, self._X[j], self._P[j], self._imu[j, :3], gate=False)
+            r = Result(got.accepted, "velocity-reset" if got.accepted else got.reason,
+                       r.nis, r.test_ratio)
         meas.accepted = r.accepted
         if r.accepted:
             self._meas.setdefault(k, []).append(meas)
@@ -724,7 +742,24 @@ class Estimator:
             self._step(k)
             j = self._slot(k)
             for m in self._meas.get(k, ()):
+                if m.reset:
+                    self._drop_velocity_prior(self._P[j])
                 self._fuse(m, self._X[j], self._P[j], self._imu[j, :3], gate=False)
+
+    def _velocity_reset_due(self, t_valid: float, z: Arr) -> bool:
+        """Long without velocity aiding, and this refused DVL report agrees with the previous
+        refused one: the dead-reckoned velocity is what is wrong, not the DVL."""
+        s = self.s
+        prev, self._refused_dvl = self._refused_dvl, (t_valid, z.copy())
+        if t_valid - self._last_vel_aid <= s.vel_reset_after or prev is None:
+            return False
+        return bool(0.0 < t_valid - prev[0] <= s.vel_reset_gap
+                    and float(np.linalg.norm(z - prev[1])) <= s.vel_reset_agree)
+
+    def _drop_velocity_prior(self, P: Arr) -> None:
+        P[DV:DV + 3, :] = 0.0
+        P[:, DV:DV + 3] = 0.0
+        P[DV:DV + 3, DV:DV + 3] = np.eye(3) * self.s.vel_reset_sd ** 2
 
     def _count(self, kind: Kind, r: Result) -> Result:
         self.counters.add(kind, r)

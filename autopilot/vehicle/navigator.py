@@ -161,6 +161,10 @@ class Navigator:
                            f"heading {math.degrees(psi):.1f} deg, depth {self._depth:.2f} m")
 
     def _count(self, source: str, r: Result, t: float) -> Result:
+        if r.accepted and r.reason == "velocity-reset":
+            self.events.append(f"navigation: velocity reset to the {source.upper()}'s after "
+                               f"{self.est.last_reset_gap:.0f} s of dead "
+                               "reckoning (its reports refused by the gate)")
         if r.accepted:
             self.fused += 1
             self.last_fused[source] = t
