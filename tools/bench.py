@@ -5,14 +5,18 @@ taken within the same run. Rows: in-process 100 s run (the compiled loop, and th
 functions driven one step at a time from Python as uuv-autopilot and uuv-sitl drive them),
 cost against the step size, Monte Carlo batches of 1, 10, 100 and 1,000 runs x 100 s (with
 peak memory), ``uuv-sim --runs 1000`` with the printed law and with
-params/saturation-aware.parm, two-process lockstep SITL over the default virtual bus, and the
-control latency in real time (navigation frame received -> RawCommand sent).
+params/saturation-aware.parm, two-process lockstep SITL over the default virtual bus, the
+control latency in real time (navigation frame received -> RawCommand sent) on the INS solution
+and on the onboard estimator (NAV_SOURCE 1: the IMU, magnetometer, depth and DVL in), and the
+estimator's cost per IMU sample (tools/estimator_bench.py: a 100 s helix of simulated sensors,
+everything the filter does divided by the IMU samples; issue 16 bounds it at 0.3 ms).
 """
 
 from __future__ import annotations
 
 import json
 import re
+import socket
 import statistics
 import subprocess
 import sys
@@ -24,6 +28,7 @@ from autopilot.cli_common import ArgumentParser
 from autopilot.vehicle.param_registry import ParamSet
 from sitl.batch import simulate_batch_parallel
 from sitl.simulation import simulate, simulate_stepwise
+from tools.estimator_bench import measure as estimator_measure
 
 BIN = Path(sys.executable).parent
 
@@ -113,15 +118,31 @@ def lockstep(repeat: int, duration: float = 100.0, fd: bool = False) -> list[flo
     return speeds
 
 
-def latency(seconds: float = 20.0) -> str:
-    ap = subprocess.Popen([str(BIN / "uuv-autopilot"), *AP_ARGS], stdout=subprocess.PIPE,
+def latency(seconds: float = 20.0, estimator: bool = False) -> str:
+    nav: list[str] = []
+    if estimator:  # the sensors' frames and the DVL's TCP reports come in as well
+        nav = ["--set", "NAV_SOURCE=1", "--set", f"DVL_PORT={free_tcp_port()}", "--dvl-epoch",
+               "0"]
+    ap = subprocess.Popen([str(BIN / "uuv-autopilot"), *AP_ARGS, *nav], stdout=subprocess.PIPE,
                           text=True)
-    subprocess.run([str(BIN / "uuv-sitl"), "--speedup", "1", "--duration", str(seconds)],
+    subprocess.run([str(BIN / "uuv-sitl"), "--speedup", "1", "--duration", str(seconds), *nav],
                    capture_output=True, timeout=seconds * 3 + 30)
     ap.terminate()
     out, _ = ap.communicate(timeout=10)
     m = re.search(r"control latency (.*)", out)
     return m.group(1) if m else "n/a"
+
+
+def free_tcp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+def estimator_cost(repeat: int) -> str:
+    estimator_measure(2.0)  # compiled or loaded outside the timing
+    per = [estimator_measure(100.0, seed)["per_imu_sample"] for seed in range(1, repeat + 1)]
+    return f"{statistics.median(per):.0f} us [{min(per):.0f}, {max(per):.0f}] per IMU sample"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -178,7 +199,9 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"{max(speeds):.1f}]; a lockstep step costs "
               f"{statistics.median(cost[fd]):.1f} in-process steps [{min(cost[fd]):.1f}, "
               f"{max(cost[fd]):.1f}]")
-    print(f"control latency, real time, nav frame received -> RawCommand sent: {latency()}")
+    print(f"control latency, real time, nav frame received -> RawCommand sent: {latency()}; "
+          f"on the onboard estimator (NAV_SOURCE 1): {latency(estimator=True)}")
+    print(f"onboard estimator (100 s helix of simulated sensors): {estimator_cost(r)}")
     return 0
 
 
