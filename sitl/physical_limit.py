@@ -101,3 +101,26 @@ def holding_load(model: VehicleModel, geom: ThrusterGeometry, vc_ned: Vec, headi
         dyn.nu_dot(m, dyn.trig(eta), 0.0, zero, zero, vc, nd)
         out[k] = np.abs(geom.B_inv @ (-np.diag(model.M) * nd)).max()  # tau = -M nu_dot(tau=0)
     return out
+
+
+def infeasible_at_every_tilt(model: VehicleModel, geom: ThrusterGeometry, eta_d: Vec,
+                             eta_dot_d: Vec, eta_ddot_d: Vec, vc_ned: Vec, tilt_max: float,
+                             step: float = 0.0873) -> NDArray[np.bool_]:
+    """(N,) True where no roll and pitch within +-tilt_max (rad; a grid of ``step``, 5 degrees
+    by default, held still: no roll or pitch motion) would have made the reference holdable,
+    the heading kept the reference's: the tilt authority's physical limit (issue 18). The
+    tilted pose changes the body current, the restoring moment of (9) and the body frame the
+    inertial force is produced in; ``infeasible_steps`` on each tilt of the grid."""
+    n = max(1, int(round(tilt_max / step)))
+    grid = np.linspace(-tilt_max, tilt_max, 2 * n + 1)
+    out = np.ones(len(eta_d), dtype=bool)
+    for phi in grid:
+        for theta in grid:
+            todo = np.flatnonzero(out)
+            if not len(todo):
+                return out
+            e, ed, edd = eta_d[todo].copy(), eta_dot_d[todo].copy(), eta_ddot_d[todo].copy()
+            e[:, 3], e[:, 4] = phi, theta
+            ed[:, 3:5], edd[:, 3:5] = 0.0, 0.0
+            out[todo] = infeasible_steps(model, geom, e, ed, edd, vc_ned[todo])
+    return out

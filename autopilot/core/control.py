@@ -32,6 +32,7 @@ from autopilot.core import antsmc
 from autopilot.core import current_heading as hd
 from autopilot.core import disturbance_observer as dob
 from autopilot.core import dynamics as dyn
+from autopilot.core import tilt_authority as ta
 from autopilot.core.jit import njit, njit_inline
 from autopilot.core.model import Vec
 from autopilot.core.pid import pid_tau
@@ -51,7 +52,8 @@ WEIGHTS = KIND + 11  # THR_W, 6
 KP = WEIGHTS + 6  # PID gains, 6 each
 KI = KP + 6
 KD = KI + 6
-N_P = KD + 6
+TILT = KD + 6  # ATT_TILT_*: the tilt authority's parameters (tilt_authority.ENABLE...)
+N_P = TILT + ta.N_PARAMS
 ANTSMC, PID = 0, 1
 
 # state vector X
@@ -69,7 +71,8 @@ HEADING = HDG_ON + 1  # heading filter state, N_HEADING
 T_LAST = HEADING + hd.N_HEADING
 HAVE_T = T_LAST + 1
 SATURATED = HAVE_T + 1  # the last command was saturated
-N_X = SATURATED + 1
+TILT_STATE = SATURATED + 1  # the tilt authority's state, tilt_authority.N_TILT
+N_X = TILT_STATE + ta.N_TILT
 
 
 
@@ -127,6 +130,10 @@ def control_step(P: Arr, G: Arr, B: Arr, Binv: Arr, X: Arr, eta: Arr, nu: Arr, r
         _into_current(P, X, tr, ref, d_hat, dt)
     else:
         X[HDG_ON] = 0.0
+    tilt = P[TILT + ta.ENABLE] == 1.0
+    if tilt:  # roll and pitch as actuators: the tilted attitude into ref (issue 18)
+        ta.tilt_reference(P, TILT, X[TILT_STATE:TILT_STATE + ta.N_TILT], tr, eta[5], ref, B,
+                          Binv, P[THR_MAX], dt)
     if P[KIND] == ANTSMC:
         if X[HAVE_RATE] != 0.0:  # K1[k] = K1[k-1] + dt K1_dot[k-1], then used for tau[k]
             for i in range(6):
@@ -157,8 +164,12 @@ def control_step(P: Arr, G: Arr, B: Arr, Binv: Arr, X: Arr, eta: Arr, nu: Arr, r
             tau[i] = 0.0
         if not math.isnan(override[i]):
             tau[i] = override[i]
-    saturated = alloc.allocate(int(P[ALLOC]), B, Binv, P[THR_MAX], dyn.take6(P, WEIGHTS), tau,
-                               T, sat)
+    if tilt:
+        ta.store_demand(X[TILT_STATE:TILT_STATE + ta.N_TILT], tr, tau, d_hat)
+    weights = dyn.take6(P, WEIGHTS)
+    if tilt:  # a wall on roll and pitch beyond ATT_TILT_MAX
+        weights = ta.envelope_weights(P, TILT, weights, eta)
+    saturated = alloc.allocate(int(P[ALLOC]), B, Binv, P[THR_MAX], weights, tau, T, sat)
     X[SATURATED] = 1.0 if saturated else 0.0
     if saturated and P[KIND] == ANTSMC and P[SAT_AWARE] == 1.0:
         # per axis: what of tau the thrusters could not deliver; K1 does not rise there

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from autopilot.core import control
+from autopilot.core import control, tilt_authority
 from autopilot.core.allocation import ThrusterGeometry
 from autopilot.core.antsmc import AntsmcGains
 from autopilot.core.current_heading import CurrentHeadingGains
@@ -115,4 +115,13 @@ def control_vector(p: ParamSet, controller: str = "antsmc") -> np.ndarray:
     P[control.KP:control.KP + 6] = p.axes("PID_KP")
     P[control.KI:control.KI + 6] = p.axes("PID_KI")
     P[control.KD:control.KD + 6] = p.axes("PID_KD")
+    P[control.TILT:control.TILT + tilt_authority.N_PARAMS] = tilt_vector(p)
     return P
+
+
+def tilt_vector(p: ParamSet) -> np.ndarray:
+    """The tilt authority's parameters (``tilt_authority.ENABLE``...), SI units."""
+    return np.array([1.0 if p["ATT_TILT_ENABLE"] == 1 else 0.0, math.radians(p["ATT_TILT_MAX"]),
+                     math.radians(p["ATT_TILT_RATE"]), math.radians(p["ATT_TILT_ACC"]),
+                     p["ATT_TILT_W"], p["ATT_TILT_MARG"], p["ATT_TILT_REG"],
+                     p["ATT_TILT_WM"], p["ATT_TILT_WALL"], math.radians(p["ATT_TILT_PMAX"])])

@@ -33,6 +33,7 @@ GROUPS = {
     "SYSID": "MAVLink identity",
     "MAV": "MAVLink: which system is the operator's ground station",
     "GUID": "GUIDED mode setpoints and the current-aware heading",
+    "ATT": "tilt authority: roll and pitch as actuators under saturation (issue 18)",
     "REF": "reference model for setpoint steps (Fossen 2011, section 12.1.1)",
     "SURF": "SURFACE mode",
     "MAN": "pilot input (MANUAL_CONTROL) in MANUAL, STABILIZE, ALT_HOLD, POSHOLD",
@@ -382,6 +383,25 @@ _DEFS: list[ParamDef] = [
        "force estimate's low pass"),
     _p("GUID_CUR_FMIN", 5.0, 0.0, 1000.0, "N", "current-aware heading: below this estimated "
        "horizontal current force the heading is held"),
+    # --- tilt authority (autopilot/core/tilt_authority.py, docs/tilt-authority.md)
+    _p("ATT_TILT_ENABLE", 0, 0, 1, "-", "when the demand exceeds what level flight can deliver, "
+       "tilt roll and pitch so the thrusters' wrench meets the force (a camera payload may "
+       "forbid it)", {0: "off (the paper)", 1: "on"}),
+    _p("ATT_TILT_MAX", 30.0, 0.0, 60.0, "deg", "tilt authority: largest |roll| and |pitch| "
+       "commanded"),
+    _p("ATT_TILT_PMAX", 30.0, 0.0, 60.0, "deg", "tilt authority: largest |pitch| commanded "
+       "(at most ATT_TILT_MAX; pitch authority is a quarter of roll's)"),
+    _p("ATT_TILT_RATE", 20.0, 0.1, 180.0, "deg/s", "tilt authority: tilt rate limit"),
+    _p("ATT_TILT_ACC", 40.0, 0.1, 1000.0, "deg/s^2", "tilt authority: tilt acceleration limit"),
+    _p("ATT_TILT_W", 2.0, 0.01, 20.0, "rad/s", "tilt authority: bandwidth of the tilt filter"),
+    _p("ATT_TILT_MARG", 0.8, 0.1, 1.0, "-", "tilt authority: share of THR_MAX above which a "
+       "thrust counts as unmet (tilting starts before saturation)"),
+    _p("ATT_TILT_REG", 0.01, 1e-6, 1e6, "1/rad^2", "tilt authority: weight of the pull back "
+       "to the reference's roll and pitch"),
+    _p("ATT_TILT_WM", 100.0, 1e-6, 1e6, "-", "tilt authority: weight of a tilt whose holding "
+       "moment alone exceeds the thrust limit"),
+    _p("ATT_TILT_WALL", 0.0, 0.0, 1e6, "-", "tilt authority: the allocation's roll and pitch "
+       "weights grow by this factor 5 degrees beyond ATT_TILT_MAX (quadratically)"),
     # --- reference model: w, zeta per group of axes, velocity and acceleration limits
     _p("REF_W_LIN", 0.6, 0.01, 10.0, "rad/s", "natural frequency, x, y, z"),
     _p("REF_W_ANG", 1.0, 0.01, 10.0, "rad/s", "natural frequency, roll, pitch, yaw"),
