@@ -113,14 +113,16 @@ def infeasible_at_every_tilt(model: VehicleModel, geom: ThrusterGeometry, eta_d:
     inertial force is produced in; ``infeasible_steps`` on each tilt of the grid."""
     n = max(1, int(round(tilt_max / step)))
     grid = np.linspace(-tilt_max, tilt_max, 2 * n + 1)
+    # level first, then outward: most steps are settled by the first few poses
+    poses = sorted(((phi, theta) for phi in grid for theta in grid),
+                   key=lambda a: (abs(a[0]) + abs(a[1]), a))
     out = np.ones(len(eta_d), dtype=bool)
-    for phi in grid:
-        for theta in grid:
-            todo = np.flatnonzero(out)
-            if not len(todo):
-                return out
-            e, ed, edd = eta_d[todo].copy(), eta_dot_d[todo].copy(), eta_ddot_d[todo].copy()
-            e[:, 3], e[:, 4] = phi, theta
-            ed[:, 3:5], edd[:, 3:5] = 0.0, 0.0
-            out[todo] = infeasible_steps(model, geom, e, ed, edd, vc_ned[todo])
+    for phi, theta in poses:
+        todo = np.flatnonzero(out)
+        if not len(todo):
+            break
+        e, ed, edd = eta_d[todo].copy(), eta_dot_d[todo].copy(), eta_ddot_d[todo].copy()
+        e[:, 3], e[:, 4] = phi, theta
+        ed[:, 3:5], edd[:, 3:5] = 0.0, 0.0
+        out[todo] = infeasible_steps(model, geom, e, ed, edd, vc_ned[todo])
     return out

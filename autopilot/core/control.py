@@ -132,8 +132,8 @@ def control_step(P: Arr, G: Arr, B: Arr, Binv: Arr, X: Arr, eta: Arr, nu: Arr, r
         X[HDG_ON] = 0.0
     tilt = P[TILT + ta.ENABLE] == 1.0
     if tilt:  # roll and pitch as actuators: the tilted attitude into ref (issue 18)
-        ta.tilt_reference(P, TILT, X[TILT_STATE:TILT_STATE + ta.N_TILT], tr, eta[5], ref, B,
-                          Binv, P[THR_MAX], dt)
+        ta.tilt_reference(P, TILT, X[TILT_STATE:TILT_STATE + ta.N_TILT], eta[5], ref, Binv,
+                          P[THR_MAX], dt)
     if P[KIND] == ANTSMC:
         if X[HAVE_RATE] != 0.0:  # K1[k] = K1[k-1] + dt K1_dot[k-1], then used for tau[k]
             for i in range(6):
@@ -168,7 +168,7 @@ def control_step(P: Arr, G: Arr, B: Arr, Binv: Arr, X: Arr, eta: Arr, nu: Arr, r
         ta.store_demand(X[TILT_STATE:TILT_STATE + ta.N_TILT], tr, tau, d_hat)
     weights = dyn.take6(P, WEIGHTS)
     if tilt:  # a wall on roll and pitch beyond ATT_TILT_MAX
-        weights = ta.envelope_weights(P, TILT, weights, eta)
+        weights = ta.envelope_weights(P, TILT, weights, eta, nu)
     saturated = alloc.allocate(int(P[ALLOC]), B, Binv, P[THR_MAX], weights, tau, T, sat)
     X[SATURATED] = 1.0 if saturated else 0.0
     if saturated and P[KIND] == ANTSMC and P[SAT_AWARE] == 1.0:

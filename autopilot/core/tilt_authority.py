@@ -41,6 +41,16 @@ The law, each control step (state in, reference out; no I/O):
 
 The ANTSMC then tracks the tilted attitude, and J^-1 in (26) rotates the inertial force
 demand into the tilted body frame, where the heave thrusters carry part of it.
+
+4. **Attitude envelope.** Where the demand exceeds even the tilted authority, the
+   least-squares mixer (THR_ALLOC 2) trades the attitude for position, and the current's
+   Munk moment (Z_w_dot - X_u_dot) u_r w_r (up to 13 N m on the paper's seeds, against a
+   pitch authority of 6.8 N m) swings the pitch. So the mixer's roll and pitch weights get a
+   wall: w_i (1 + k ((|angle_i + WALL_LEAD rate_i| - ATT_TILT_MAX) / 5 deg)^2) where the
+   attitude predicted WALL_LEAD = 0.6 s ahead is beyond the bound (k = ATT_TILT_WALL):
+   ``envelope_weights``. Within the bound the weights are THR_W unchanged.
+
+Pitch gets its own, smaller bound ATT_TILT_PMAX: its authority is a quarter of roll's.
 """
 
 from __future__ import annotations
@@ -119,7 +129,7 @@ def _residual(m: Arr, Binv: Arr, d: Arr, psi_c: float, psi_s: float, phi: float,
 
 
 @njit
-def target_tilt(m: Arr, B: Arr, Binv: Arr, thr_max: float, q: Arr, d: Arr, psi: float,
+def target_tilt(m: Arr, Binv: Arr, thr_max: float, q: Arr, d: Arr, psi: float,
                 phi_d: float, theta_d: float, phi0: float, theta0: float
                 ) -> tuple[float, float, float]:
     """(phi, theta, cost): the tilt of least cost c (module docstring, step 2) within
@@ -193,12 +203,12 @@ def _follow(o: Arr, i: int, target: float, omega: float, r_max: float, a_max: fl
 
 
 @njit
-def tilt_reference(P: Arr, at: int, x: Arr, tr: dyn.Trig, psi: float, ref: Arr, B: Arr,
-                   Binv: Arr, thr_max: float, dt: float) -> None:
+def tilt_reference(P: Arr, at: int, x: Arr, psi: float, ref: Arr, Binv: Arr,
+                   thr_max: float, dt: float) -> None:
     """One step of the tilt authority: the target tilt for the last demand, the filter
     advanced by dt, and the tilted roll and pitch (with their derivatives) written into
     ``ref`` (3, 6). ``P[at:at + N_PARAMS]`` are the parameters, ``x`` the state (N_TILT),
-    ``tr`` = dynamics.trig(eta), ``psi`` the heading flown."""
+    ``psi`` the heading flown."""
     q = P[at:at + N_PARAMS]
     if x[ON] == 0.0:  # a fresh start: no tilt, the filter at rest
         for i in range(N_TILT):
@@ -208,7 +218,7 @@ def tilt_reference(P: Arr, at: int, x: Arr, tr: dyn.Trig, psi: float, ref: Arr, 
         dt = 0.0
     phi_d, theta_d = ref[0, 3], ref[0, 4]
     if x[HAVE_DEMAND] != 0.0:
-        phi, theta, _ = target_tilt(P, B, Binv, thr_max, q, x, psi, phi_d, theta_d,
+        phi, theta, _ = target_tilt(P, Binv, thr_max, q, x, psi, phi_d, theta_d,
                                     x[TARGET_PHI], x[TARGET_THETA])
     else:
         phi, theta = phi_d, theta_d
@@ -256,11 +266,15 @@ WALL_WIDTH = 0.0873  # rad (5 degrees): beyond ATT_TILT_MAX the weight grows ove
 
 
 @njit_inline
-def envelope_weights(P: Arr, at: int, w: dyn.V6, eta: Arr) -> dyn.V6:
-    """The allocation's weights (THR_W) with a wall on the roll and pitch errors where the
-    attitude is beyond ATT_TILT_MAX: the weight grows as 1 + k ((|angle| - max) / 5 deg)^2
-    (k = ATT_TILT_WALL), so the least-squares mixer gives position up before it lets the
-    vehicle tilt much further."""
+def envelope_weights(P: Arr, at: int, w: dyn.V6, eta: Arr, nu: Arr) -> dyn.V6:
+    """The allocation's weights (THR_W) with a wall on roll and pitch: where the attitude
+    predicted WALL_LEAD ahead (phi + WALL_LEAD p, theta + WALL_LEAD q) is beyond
+    ATT_TILT_MAX, the weight grows as 1 + k ((|angle| - max) / 5 deg)^2 (k = ATT_TILT_WALL),
+    so the least-squares mixer gives position up before it lets the vehicle tilt further
+    (the current's Munk moment alone can exceed the pitch authority)."""
     tmax, k = P[at + MAX], P[at + WALL]
-    return (w[0], w[1], w[2], w[3] * _wall(eta[3], tmax, k), w[4] * _wall(eta[4], tmax, k),
-            w[5])
+    return (w[0], w[1], w[2], w[3] * _wall(eta[3] + WALL_LEAD * nu[3], tmax, k),
+            w[4] * _wall(eta[4] + WALL_LEAD * nu[4], tmax, k), w[5])
+
+
+WALL_LEAD = 0.6  # s

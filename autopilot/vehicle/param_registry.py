@@ -389,7 +389,7 @@ _DEFS: list[ParamDef] = [
        "forbid it)", {0: "off (the paper)", 1: "on"}),
     _p("ATT_TILT_MAX", 30.0, 0.0, 60.0, "deg", "tilt authority: largest |roll| and |pitch| "
        "commanded"),
-    _p("ATT_TILT_PMAX", 30.0, 0.0, 60.0, "deg", "tilt authority: largest |pitch| commanded "
+    _p("ATT_TILT_PMAX", 20.0, 0.0, 60.0, "deg", "tilt authority: largest |pitch| commanded "
        "(at most ATT_TILT_MAX; pitch authority is a quarter of roll's)"),
     _p("ATT_TILT_RATE", 20.0, 0.1, 180.0, "deg/s", "tilt authority: tilt rate limit"),
     _p("ATT_TILT_ACC", 40.0, 0.1, 1000.0, "deg/s^2", "tilt authority: tilt acceleration limit"),
@@ -400,8 +400,9 @@ _DEFS: list[ParamDef] = [
        "to the reference's roll and pitch"),
     _p("ATT_TILT_WM", 100.0, 1e-6, 1e6, "-", "tilt authority: weight of a tilt whose holding "
        "moment alone exceeds the thrust limit"),
-    _p("ATT_TILT_WALL", 0.0, 0.0, 1e6, "-", "tilt authority: the allocation's roll and pitch "
-       "weights grow by this factor 5 degrees beyond ATT_TILT_MAX (quadratically)"),
+    _p("ATT_TILT_WALL", 1000.0, 0.0, 1e6, "-", "tilt authority: the allocation's roll and pitch "
+       "weights grow by this factor where the attitude predicted 0.6 s ahead is 5 degrees "
+       "beyond ATT_TILT_MAX (quadratically)"),
     # --- reference model: w, zeta per group of axes, velocity and acceleration limits
     _p("REF_W_LIN", 0.6, 0.01, 10.0, "rad/s", "natural frequency, x, y, z"),
     _p("REF_W_ANG", 1.0, 0.01, 10.0, "rad/s", "natural frequency, roll, pitch, yaw"),
