@@ -149,10 +149,10 @@ def test_currents_off_accuracy_and_reaching_time_unchanged() -> None:
     assert m[5] <= 4.0
 
 
-# pinned on seeds 6 and 12 (docs/tilt-authority.md): tilt authority 0.474 / 0.610 m, against
+# pinned on seeds 6 and 12 (docs/tilt-authority.md): tilt authority 0.422 / 0.572 m, against
 # the printed law's 1.616 / 1.898 m and the saturation-aware set's 0.949 / 1.108 m; the
 # clairvoyant optimiser of issue 18 reached 0.21 / 0.19 m there
-PINNED = {6: 0.474, 12: 0.610}
+PINNED = {6: 0.422, 12: 0.572}
 
 
 @pytest.mark.parametrize("seed", sorted(PINNED))
@@ -161,6 +161,6 @@ def test_pinned_seeds(seed: int) -> None:
     printed = _metrics({}, seed)
     assert m[0] < printed[0]  # no seed worse than the printed law
     assert m[0] == pytest.approx(PINNED[seed], rel=0.01)
-    assert m[0] < 0.6 * _metrics(SATURATION_AWARE, seed)[0]  # 2.0x and 1.8x the level set
+    assert m[0] < 0.6 * _metrics(SATURATION_AWARE, seed)[0]  # 2.2x and 1.9x the level set
     assert m[7] <= 1.0  # chattering, N per step
     assert max(m[2], m[3]) <= math.radians(35.0)  # roll and pitch errors after 20 s

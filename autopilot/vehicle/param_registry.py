@@ -389,7 +389,7 @@ _DEFS: list[ParamDef] = [
        "forbid it)", {0: "off (the paper)", 1: "on"}),
     _p("ATT_TILT_MAX", 30.0, 0.0, 60.0, "deg", "tilt authority: largest |roll| and |pitch| "
        "commanded"),
-    _p("ATT_TILT_PMAX", 20.0, 0.0, 60.0, "deg", "tilt authority: largest |pitch| commanded "
+    _p("ATT_TILT_PMAX", 25.0, 0.0, 60.0, "deg", "tilt authority: largest |pitch| commanded "
        "(at most ATT_TILT_MAX; pitch authority is a quarter of roll's)"),
     _p("ATT_TILT_RATE", 20.0, 0.1, 180.0, "deg/s", "tilt authority: tilt rate limit"),
     _p("ATT_TILT_ACC", 40.0, 0.1, 1000.0, "deg/s^2", "tilt authority: tilt acceleration limit"),
