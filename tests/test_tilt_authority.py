@@ -4,19 +4,24 @@ runs (docs/tilt-authority.md)."""
 
 from __future__ import annotations
 
+import json
 import math
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
-from autopilot.core import control
+from autopilot.core import control, jit
 from autopilot.core import tilt_authority as ta
 from autopilot.core.reference import paper_helix
 from autopilot.vehicle import config
 from autopilot.vehicle.param_registry import ParamSet
 from sitl import kernel
 from sitl.physical_limit import infeasible_at_every_tilt, infeasible_steps
-from sitl.simulation import simulate
+from sitl.simulation import simulate, simulate_stepwise
+from tests.test_numerics import FIELDS, INTERPRETED, ROOT, same_bits
 from tools.tilt_study import SATURATION_AWARE, tilt_set
 
 TILT = tilt_set()  # params/tilt-authority.parm
@@ -164,3 +169,28 @@ def test_pinned_seeds(seed: int) -> None:
     assert m[0] < 0.6 * _metrics(SATURATION_AWARE, seed)[0]  # 2.2x and 1.9x the level set
     assert m[7] <= 1.0  # chattering, N per step
     assert max(m[2], m[3]) <= math.radians(35.0)  # roll and pitch errors after 20 s
+
+
+def test_compiled_run_equals_the_step_by_step_drivers_with_tilt() -> None:
+    # uuv-sim's compiled loop against ControlLoop + PlantRunner (the autopilot's driver),
+    # with the tilt authority on a seed where it tilts to 30 deg: the same bits
+    p = ParamSet({**TILT, "CUR_MODEL": 2.0, "SIM_SEED": 6.0})
+    same_bits(simulate(p, 40.0), simulate_stepwise(p, 40.0)[0])
+
+
+@pytest.mark.skipif(not jit.COMPILED, reason="numba not installed: nothing compiled to compare")
+def test_compiled_and_interpreted_tilt_are_bit_identical() -> None:
+    # The law as Python (NUMBA_DISABLE_JIT=1) and as machine code: the same bits over the
+    # reaching phase of seed 6, where the thrusters saturate and the tilt engages (up to 15 deg
+    # in the first seconds), so the outer allocation, the filter and the envelope all run.
+    cases = [("tilt", {**TILT, "CUR_MODEL": 2.0, "SIM_SEED": 6.0}, 4.0)]
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    proc = subprocess.run([sys.executable, "-c", INTERPRETED, json.dumps(cases)], env=env,
+                          capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    got = json.loads(proc.stdout)
+    r = simulate(ParamSet(cases[0][1]), cases[0][2])
+    assert np.abs(r.eta[:, 3]).max() > math.radians(5.0)  # it did tilt
+    for k in FIELDS:
+        assert np.array_equal(np.asarray(got["tilt"][k]), getattr(r, k).astype(float),
+                              equal_nan=True), k
