@@ -46,13 +46,14 @@ def test_helix_flown_on_the_vehicles_own_sensors(tmp_path: Path, figure) -> None
     aid waits for it, as arming does). Issue 16's figures, measured on the true pose (the
     SITL's log) and the estimate (the autopilot's):
 
-    * true position RMSE after 20 s <= 0.25 m (measured 0.14 m) and depth RMSE <= 3 cm;
-    * horizontal drift of the estimate <= 1 % of the distance travelled (measured 0.3 %);
-    * the estimate tracks its own reference within 2 cm RMSE (measured 1.3-1.8 mm per axis);
+    * true position RMSE after 20 s <= 0.25 m (measured 0.038 m) and depth RMSE <= 3 cm
+      (1.7 mm);
+    * horizontal drift of the estimate <= 1 % of the distance travelled (measured 0.11 %);
+    * the estimate tracks its own reference within 2 cm RMSE (measured 2.9 mm, worst axis);
     * chattering (max |T_i[k+1] - T_i[k]| after 20 s) <= 2 N per step: the controller flies on
       the output predictor (docs/estimator.md), so the DVL's and the magnetometer's updates
       reach it as ramps over 0.5 s and the gyro noise through a 10 Hz low-pass; on the
-      filter's own state it was 9.1 N (each DVL update a velocity step).
+      filter's own state it was 9.1 N (each DVL update a velocity step); measured 0.57 N.
     """
     proc = run_cli("uuv-stack", "--speedup", "0", "--duration", "100", "--currents", "off",
                    "--set", "NAV_SOURCE=1", "--set", "SIM_INTEG=1", "--arm-on-start",
