@@ -163,6 +163,9 @@ class AutopilotProcess:
         elif isinstance(m, EscStatus) and r.source == self.esc_id:
             self.vehicle.on_esc_status(m.esc_index, r.timestamp, m.error_count)
             self.escs[m.esc_index] = m
+            if self.navigator is not None:  # the thrusters' field on the magnetometer
+                self.navigator.motor_current = sum(e.current for e in self.escs.values()
+                                                   if math.isfinite(e.current))
         elif isinstance(m, (RawCommand, ArrayCommand)):  # a second autopilot on the bus
             self.node.intruders.seen("autopilot", r.source, self.node_id)
 

@@ -47,6 +47,8 @@ class OnboardNav:
     def after_step(self, step: StepMotion, thrust: list[float]) -> None:
         """The plant went through ``step``: its sensor samples into the estimator."""
         self.now = step.t0 + step.dt
+        # the ESCs' reported current, as esc.Status gives it to the autopilot (MAG_MOT_*)
+        self.navigator.motor_current = self.bank.mag.thruster_current(thrust)
         self.bank.after_step(step, thrust)
 
     def sample(self) -> NavSample | None:

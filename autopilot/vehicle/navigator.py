@@ -12,7 +12,9 @@
   ``MAG_*`` field), the ones the SITL simulates with, and the process noise ``EKF_ACC_NSE`` /
   ``EKF_GYR_NSE``, far above the datasheets' white noise (what the filter does not model).
 * The magnetometer's hard-iron offsets ``MAG_OFS_*`` are removed (its calibration, as
-  ArduPilot's COMPASS_OFS; the SITL simulates the same offsets).
+  ArduPilot's COMPASS_OFS; the SITL simulates the same offsets), and so is the thrusters'
+  field, ``MAG_MOT_*`` per ampere of the current the ESCs report (``motor_current``, set by
+  the links; ArduPilot's COMPASS_MOT with COMPASS_MOTCT 2).
 * What the controller flies on is the filter's estimate through an output predictor
   (``OutputPredictor``): each measurement's correction spread over ``OutputSettings.tau_s``
   and the body rates low-passed, so the DVL's and magnetometer's updates do not reach the
@@ -83,6 +85,8 @@ class Navigator:
         self.source = int(p["NAV_SOURCE"])
         self.output = OutputPredictor(output)
         self.mag_offset = np.array([p["MAG_OFS_X"], p["MAG_OFS_Y"], p["MAG_OFS_Z"]])
+        self.mag_per_amp = np.array([p["MAG_MOT_X"], p["MAG_MOT_Y"], p["MAG_MOT_Z"]])
+        self.motor_current = 0.0  # A, the thrusters' total as the ESCs last reported it
         self.est = Estimator(estimator_settings(p), p["IMU_RATE"])
         self.rejections = Rejections()
         self.events: list[str] = []
@@ -114,7 +118,7 @@ class Navigator:
             return self._count("imu", r, s.t)
         if not self.aligned:
             if isinstance(s, MagSample):
-                self._field.append(f64(s.field_body) - self.mag_offset)
+                self._field.append(self._calibrated(s))
             elif isinstance(s, DepthSample):
                 self._depth = s.depth_m
             return None
@@ -129,7 +133,7 @@ class Navigator:
             return self._count("depth", self.est.update_depth(s.t, s.depth_m, s.var), s.t)
         if isinstance(s, MagSample):
             var = s.var if math.isfinite(s.var) and s.var > 0 else 1e-5
-            field = f64(s.field_body) - self.mag_offset
+            field = self._calibrated(s)
             return self._count("mag", self.est.update_mag(s.t, field, var), s.t)
         if isinstance(s, DvlSample):
             if self.source != ESTIMATOR:
@@ -145,6 +149,11 @@ class Navigator:
                 s.t, f64(s.pos_ned), f64([q[1], q[2], q[3], q[0]]), f64(s.vel_body),
                 cov[:3, :3], cov[3:, 3:], f64(s.vel_cov)), s.t)
         return None
+
+    def _calibrated(self, s: MagSample) -> NDArray[np.float64]:
+        """The field less the hard iron and the thrusters' field at their reported current
+        (ArduPilot's COMPASS_OFS and COMPASS_MOT)."""
+        return f64(s.field_body) - self.mag_offset - self.mag_per_amp * self.motor_current
 
     def _collect(self, s: ImuSample) -> None:
         if self._t0 is None:

@@ -60,7 +60,6 @@ SITL_GROUPS = frozenset({"SIM", "CUR", "ESC", "SITL", "USBL", "MOCAP"})
 SITL_ONLY = frozenset({"NAV_NOISE_POS", "NAV_NOISE_ATT", "NAV_NOISE_VEL", "NAV_NOISE_RATE",
                        "MDL_FREESURF", "MDL_HEIGHT",
                        "IMU_SEED", "MAG_RATE", "MAG_NOISE",
-                       "MAG_MOT_X", "MAG_MOT_Y", "MAG_MOT_Z",
                        "BARO_RATE", "BARO_NOISE", "BARO_RES", "BARO_TEMP",
                        "DVL_SEABED", "DVL_ALT_MIN", "DVL_ALT_MAX", "DVL_SURF_DEPTH",
                        "DVL_VEL_SD", "DVL_DELAY", "DVL_LOSS", "DVL_ZERO_RATE", "DVL_SEED"})
@@ -193,8 +192,10 @@ def _sensors() -> list[ParamDef]:
              f"hard-iron offset, body {a.lower()} (the calibration the autopilot removes; the "
              "SITL simulates it)")
           for a, d in zip(xyz, (0.02, -0.01, 0.015), strict=True)),
-        *(_p(f"MAG_MOT_{a}", d, -0.1, 0.1, "gauss/A", "SITL: field of the thruster currents "
-             f"per ampere of their sum, body {a.lower()} (ArduPilot's COMPASS_MOT)")
+        *(_p(f"MAG_MOT_{a}", d, -0.1, 0.1, "gauss/A", "field of the thruster currents per "
+             f"ampere of their sum, body {a.lower()} (ArduPilot's COMPASS_MOT with COMPASS_MOTCT "
+             "2: the autopilot removes it with the ESCs' reported currents; the SITL "
+             "simulates it)")
           for a, d in zip(xyz, (0.0005, 0.0003, 0.0008), strict=True)),
         # Bar30 (MS5837-30BA): 0.2 mbar RMS at OSR 8192, output in 0.1 mbar steps
         _p("BARO_RHO", 997.0, 900.0, 1100.0, "kg/m^3", "water density (fresh 997, sea 1025): "
