@@ -53,7 +53,8 @@ KP = WEIGHTS + 6  # PID gains, 6 each
 KI = KP + 6
 KD = KI + 6
 TILT = KD + 6  # ATT_TILT_*: the tilt authority's parameters (tilt_authority.ENABLE...)
-N_P = TILT + ta.N_PARAMS
+TILT_ALLOWED = TILT + ta.N_PARAMS  # 1.0 where the mode lets the tilt authority act
+N_P = TILT_ALLOWED + 1
 ANTSMC, PID = 0, 1
 
 # state vector X
@@ -133,7 +134,7 @@ def control_step(P: Arr, G: Arr, B: Arr, Binv: Arr, X: Arr, eta: Arr, nu: Arr, r
     tilt = P[TILT + ta.ENABLE] == 1.0
     if tilt:  # roll and pitch as actuators: the tilted attitude into ref (issue 18)
         ta.tilt_reference(P, TILT, X[TILT_STATE:TILT_STATE + ta.N_TILT], eta[5], ref, Binv,
-                          P[THR_MAX], dt)
+                          P[THR_MAX], dt, P[TILT_ALLOWED] == 1.0)
     if P[KIND] == ANTSMC:
         if X[HAVE_RATE] != 0.0:  # K1[k] = K1[k-1] + dt K1_dot[k-1], then used for tau[k]
             for i in range(6):
@@ -167,7 +168,7 @@ def control_step(P: Arr, G: Arr, B: Arr, Binv: Arr, X: Arr, eta: Arr, nu: Arr, r
     if tilt:
         ta.store_demand(X[TILT_STATE:TILT_STATE + ta.N_TILT], tr, tau, d_hat)
     weights = dyn.take6(P, WEIGHTS)
-    if tilt:  # a wall on roll and pitch beyond ATT_TILT_MAX
+    if tilt and P[TILT_ALLOWED] == 1.0:  # a wall on roll and pitch beyond ATT_TILT_MAX
         weights = ta.envelope_weights(P, TILT, weights, eta, nu)
     saturated = alloc.allocate(int(P[ALLOC]), B, Binv, P[THR_MAX], weights, tau, T, sat)
     X[SATURATED] = 1.0 if saturated else 0.0

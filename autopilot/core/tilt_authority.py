@@ -204,11 +204,13 @@ def _follow(o: Arr, i: int, target: float, omega: float, r_max: float, a_max: fl
 
 @njit
 def tilt_reference(P: Arr, at: int, x: Arr, psi: float, ref: Arr, Binv: Arr,
-                   thr_max: float, dt: float) -> None:
+                   thr_max: float, dt: float, allowed: bool = True) -> None:
     """One step of the tilt authority: the target tilt for the last demand, the filter
     advanced by dt, and the tilted roll and pitch (with their derivatives) written into
     ``ref`` (3, 6). ``P[at:at + N_PARAMS]`` are the parameters, ``x`` the state (N_TILT),
-    ``psi`` the heading flown."""
+    ``psi`` the heading flown. Not ``allowed`` (a mode where the pilot or a setpoint gives
+    the attitude): the target is the reference itself, so a tilt in progress returns to it
+    through the same rate- and acceleration-limited filter, without a jump."""
     q = P[at:at + N_PARAMS]
     if x[ON] == 0.0:  # a fresh start: no tilt, the filter at rest
         for i in range(N_TILT):
@@ -217,7 +219,7 @@ def tilt_reference(P: Arr, at: int, x: Arr, psi: float, ref: Arr, Binv: Arr,
         x[TARGET_PHI], x[TARGET_THETA] = ref[0, 3], ref[0, 4]
         dt = 0.0
     phi_d, theta_d = ref[0, 3], ref[0, 4]
-    if x[HAVE_DEMAND] != 0.0:
+    if x[HAVE_DEMAND] != 0.0 and allowed:
         phi, theta, _ = target_tilt(P, Binv, thr_max, q, x, psi, phi_d, theta_d,
                                     x[TARGET_PHI], x[TARGET_THETA])
     else:

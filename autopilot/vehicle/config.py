@@ -116,6 +116,7 @@ def control_vector(p: ParamSet, controller: str = "antsmc") -> np.ndarray:
     P[control.KI:control.KI + 6] = p.axes("PID_KI")
     P[control.KD:control.KD + 6] = p.axes("PID_KD")
     P[control.TILT:control.TILT + tilt_authority.N_PARAMS] = tilt_vector(p)
+    P[control.TILT_ALLOWED] = 1.0  # the vehicle withdraws it where the attitude is given
     return P
 
 

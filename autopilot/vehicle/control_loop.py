@@ -96,6 +96,13 @@ class ControlLoop:
         h = self.X[control.HEADING:]
         return HeadingState(float(h[PSI]), float(h[R]), float(h[R_DOT]))
 
+    def allow_tilt(self, allowed: bool) -> None:
+        """Whether the tilt authority (ATT_TILT_ENABLE, issue 18) may act at the next steps:
+        the vehicle allows it where it flies a position and nobody gives the attitude
+        (POSHOLD, GUIDED position targets, AUTO); elsewhere a tilt in progress returns to the
+        reference through its filter."""
+        self.P[control.TILT_ALLOWED] = 1.0 if allowed else 0.0
+
     def mix(self, tau: Vec) -> tuple[Vec, NDArray[np.bool_]]:
         """The mixer alone (MANUAL: pilot forces straight to the thrusters)."""
         control.mix_only(self.P, self.geom.B, self.geom.B_inv,

@@ -123,6 +123,7 @@ class Vehicle(HealthChecks, PilotButtons, MotorTestRunner):
         self._manual_wall: float | None = None  # the latest MANUAL_CONTROL (tilt buttons)
         self._tilt_dir = 0  # a tilt button held at the latest MANUAL_CONTROL: +1 up, -1 down
         self._buttons_said: set[int] = set()  # pressed buttons (a refusal is said once)
+        self._attitude_given = False  # GUIDED's latest setpoint gave roll and pitch
         self._apply_params(params)
 
     # -- parameters -------------------------------------------------------------------------
@@ -295,6 +296,7 @@ class Vehicle(HealthChecks, PilotButtons, MotorTestRunner):
         near = not np.isfinite(pos[:3]).all() or not np.isfinite(v3).all() or \
             float(np.abs(v3).max()) > 1e-3 or \
             float(np.linalg.norm(pos[:3] - here)) <= self.guided_traj_tol
+        self._attitude_given = False
         self.setpoint = Setpoint(pos, nan6 if vel is None else np.asarray(vel, dtype=float),
                                  nan6 if acc is None else np.asarray(acc, dtype=float),
                                  now if t is None else t, stream and near, near)
@@ -334,6 +336,7 @@ class Vehicle(HealthChecks, PilotButtons, MotorTestRunner):
             np.where(np.isfinite(sp.pos), sp.pos, self.refmodel.x)
         target[3:] = (phi, theta, psi)
         self.guided_position(target)
+        self._attitude_given = True  # the tilt authority keeps off this attitude
 
     def status(self) -> VehicleStatus:
         """The snapshot telemetry reads (``status.py``)."""
@@ -362,6 +365,14 @@ class Vehicle(HealthChecks, PilotButtons, MotorTestRunner):
                          for pin, on in zip(acc.relay_pins, acc.relays, strict=True)),
             pilot=tuple(pilot.items()),
             nav=None if self.navigator is None else nav_status(self.navigator))
+
+    def _tilt_allowed(self) -> bool:
+        """The tilt authority (ATT_TILT_ENABLE) acts where a position is flown and nobody
+        gives the attitude: POSHOLD, AUTO, GUIDED position targets; not in the pilot's modes,
+        nor after SET_ATTITUDE_TARGET."""
+        if self.mode == Mode.GUIDED:
+            return not self._attitude_given
+        return self.mode in (Mode.POSHOLD, Mode.AUTO)
 
     @property
     def hold_target(self) -> Vec:
@@ -566,6 +577,7 @@ class Vehicle(HealthChecks, PilotButtons, MotorTestRunner):
         else:  # POSHOLD
             ref = self._stick_step(pilot, eta, dt, horizontal=True)
         heading_free = self._heading_free()
+        self.loop.allow_tilt(self._tilt_allowed())
         out = self.loop.step_ref(s.t, eta, nu, ref, override or None, heading_free=heading_free)
         if heading_free and self.loop.heading is not None:  # follow the heading flown
             h = self.loop.heading
