@@ -24,7 +24,7 @@ from autopilot.core import dynamics as dyn
 from autopilot.core.allocation import thrust_authority, wrench
 from autopilot.core.antsmc import gains_matrix
 from autopilot.core.currents import CurrentModel
-from autopilot.core.jit import njit
+from autopilot.core.jit import njit, njit_loop
 from autopilot.core.model import Vec
 from autopilot.core.reference import helix, trajectory
 from autopilot.vehicle import config
@@ -55,8 +55,7 @@ def run(P: Arr, G: Arr, B: Arr, Binv: Arr, V: Arr, w: Arr, eta0: Arr, nu0: Arr, 
     """One run of V[N_STEPS] steps from (eta0, nu0) with the current noise w; rows into
     ``log`` if it has them (else pass an array of 0 rows), the metric vector into
     ``metrics``. Returns the number of steps done (fewer: the state became non-finite)."""
-    n, dt = int(V[N_STEPS]), V[DT]
-    integrator, scenario = int(V[INTEGRATOR]), int(V[SCENARIO])
+    n = int(V[N_STEPS])
     X = np.empty(control.N_X)
     control.init_state(P, G, X)
     T, sat, tau = np.empty(6), np.empty(6), np.empty(6)
@@ -67,8 +66,26 @@ def run(P: Arr, G: Arr, B: Arr, Binv: Arr, V: Arr, w: Arr, eta0: Arr, nu0: Arr, 
     vc, gamma = np.zeros(3), np.empty(6)
     acc = np.empty(mt.N_ACC)
     mt.init_accumulator(acc)
-    authority = V[AUTHORITY:AUTHORITY + 6]
+    done = _steps(P, G, B, Binv, V, w, eta0, log, X, T, sat, tau, ref, override, eta, nu,
+                  eta_next, nu_next, vc, gamma, acc)
+    if done < n:
+        return done
+    mt.finish(acc, n, metrics)
+    for i in range(6):
+        metrics[mt.FINAL_ETA + i] = eta[i]
+    return n
+
+
+@njit_loop
+def _steps(P: Arr, G: Arr, B: Arr, Binv: Arr, V: Arr, w: Arr, eta0: Arr, log: Arr, X: Arr,
+           T: Arr, sat: Arr, tau: Arr, ref: Arr, override: Arr, eta: Arr, nu: Arr,
+           eta_next: Arr, nu_next: Arr, vc: Arr, gamma: Arr, acc: Arr) -> int:
+    """The loop of ``run`` over the arrays it made (no allocation here, so no reference
+    counting: ``jit.njit_loop``); returns the number of steps done."""
+    n, dt = int(V[N_STEPS]), V[DT]
+    integrator, scenario = int(V[INTEGRATOR]), int(V[SCENARIO])
     keep = log.shape[1] >= n
+    authority = dyn.take6(V, AUTHORITY)
     U = 0.0  # U_c of eq. (16), U_c(0) = 0
     for k in range(n):
         t = k * dt
@@ -77,7 +94,9 @@ def run(P: Arr, G: Arr, B: Arr, Binv: Arr, V: Arr, w: Arr, eta0: Arr, nu0: Arr, 
         else:  # hold the initial pose
             for i in range(6):
                 ref[0, i], ref[1, i], ref[2, i] = eta0[i], 0.0, 0.0
-        control.control_step(P, G, B, Binv, X, eta, nu, ref, t, True, override, T, sat, tau)
+        tr = dyn.trig(eta)  # for the control step and the plant: the same state eta
+        control.control_step_trig(P, G, B, Binv, X, tr, eta, nu, ref, t, True, override, T, sat,
+                                  tau)
         any_sat = X[control.SATURATED] != 0.0
         # current over this step: V_c = U_c + kappa (or kappa, or 0), eqs. (17)-(18)
         code = V[CURRENT]
@@ -94,7 +113,6 @@ def run(P: Arr, G: Arr, B: Arr, Binv: Arr, V: Arr, w: Arr, eta0: Arr, nu0: Arr, 
                 log[L_S, k, i] = X[control.S + i]
             for i in range(3):
                 log[L_VC, k, i] = vc[i]
-        tr = dyn.trig(eta)
         dyn.disturbance(P, tr, vc, gamma)
         mt.accumulate(acc, k, t, eta, dyn.row6(ref, 0), T, any_sat,
                       dyn.take6(X, control.S), gamma, authority, V[T_SETTLE], V[S_BAND])
@@ -108,9 +126,6 @@ def run(P: Arr, G: Arr, B: Arr, Binv: Arr, V: Arr, w: Arr, eta0: Arr, nu0: Arr, 
             eta[i], nu[i] = eta_next[i], nu_next[i]
         if not ok:
             return k + 1
-    mt.finish(acc, n, metrics)
-    for i in range(6):
-        metrics[mt.FINAL_ETA + i] = eta[i]
     return n
 
 

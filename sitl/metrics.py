@@ -88,7 +88,8 @@ def init_accumulator(acc: Vec) -> None:
 
 @njit_inline
 def accumulate(acc: Vec, k: int, t: float, eta: Vec, eta_d: dyn.V6, T: Vec, any_sat: bool,
-               s: dyn.V6, gamma: Vec, authority: Vec, t_settle: float, s_band: float) -> None:
+               s: dyn.V6, gamma: Vec, authority: dyn.V6 | Vec, t_settle: float,
+               s_band: float) -> None:
     """Row k (time t) into the accumulator: the state at t_k, the thrusts over the step."""
     d2 = 0.0
     for i in range(3):

@@ -114,13 +114,22 @@ def control_step(P: Arr, G: Arr, B: Arr, Binv: Arr, X: Arr, eta: Arr, nu: Arr, r
     mixer) into ``T``, per-thruster saturation flags (1.0) into ``sat``, the controller's tau
     into ``tau``; K1 and s of this sample in X[K1_K:], X[S:]. False: the controller's tau was
     not finite, and the thrusts are those of tau = 0."""
+    return control_step_trig(P, G, B, Binv, X, dyn.trig(eta), eta, nu, ref, t, heading_free,
+                             override, T, sat, tau)
+
+
+@njit_inline
+def control_step_trig(P: Arr, G: Arr, B: Arr, Binv: Arr, X: Arr, tr: dyn.Trig, eta: Arr,
+                      nu: Arr, ref: Arr, t: float, heading_free: bool, override: Arr, T: Arr,
+                      sat: Arr, tau: Arr) -> bool:
+    """``control_step`` with tr = dynamics.trig(eta) given: a loop that also steps the plant
+    from eta computes it once (the libm calls are a tenth of a step)."""
     dt = t - X[T_LAST] if X[HAVE_T] != 0.0 else 0.0
     X[T_LAST], X[HAVE_T] = t, 1.0
-    tr = dyn.trig(eta)
     lam = P[DOB_W]
     d_hat = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if lam > 0.0:
-        d_hat = dob.observer_estimate(P, lam, X[OBSERVER:OBSERVER + dob.N_OBSERVER], nu, dt)
+        d_hat = dob.observer_estimate(P, lam, X, OBSERVER, nu, dt)
     else:
         X[OBSERVER + dob.HAVE_Z] = X[OBSERVER + dob.HAVE_DRIVE] = 0.0
     if lam > 0.0 and heading_free and P[CUR_HDG] == 1.0:
@@ -170,7 +179,7 @@ def control_step(P: Arr, G: Arr, B: Arr, Binv: Arr, X: Arr, eta: Arr, nu: Arr, r
         for i in range(6):
             X[RATE + i] = rate[i]
     if lam > 0.0:
-        dob.observer_applied(P, lam, X[OBSERVER:OBSERVER + dob.N_OBSERVER], tr, nu,
+        dob.observer_applied(P, lam, X, OBSERVER, tr, nu,
                              alloc.wrench(B, T))
     return finite
 

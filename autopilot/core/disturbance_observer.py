@@ -30,32 +30,35 @@ N_OBSERVER = 20
 
 
 @njit
-def observer_estimate(m: Arr, lam: float, o: Arr, nu: Arr, dt: float) -> dyn.V6:
+def observer_estimate(m: Arr, lam: float, o: Arr, at: int, nu: Arr, dt: float) -> dyn.V6:
     """d_hat at this sample, advancing z over the interval dt since the last one:
-    z[k] = z[k-1] + dt (-lam z[k-1] + lam drive[k-1]), d_hat = z + lam M nu."""
-    if o[HAVE_Z] == 0.0:
+    z[k] = z[k-1] + dt (-lam z[k-1] + lam drive[k-1]), d_hat = z + lam M nu. The observer's
+    state is o[at:at + N_OBSERVER] (an offset, not a view: no reference to count)."""
+    if o[at + HAVE_Z] == 0.0:
         for i in range(6):
-            o[Z + i] = -lam * (m[dyn.MD + i] * nu[i])  # d_hat = 0 at the start
-        o[HAVE_Z] = 1.0
-    elif o[HAVE_DRIVE] != 0.0:
+            o[at + Z + i] = -lam * (m[dyn.MD + i] * nu[i])  # d_hat = 0 at the start
+        o[at + HAVE_Z] = 1.0
+    elif o[at + HAVE_DRIVE] != 0.0:
         for i in range(6):
-            z = o[Z_LAST + i]
-            o[Z + i] = z + dt * (-lam * z + lam * o[DRIVE + i])
-    return (o[Z] + lam * (m[dyn.MD] * nu[0]), o[Z + 1] + lam * (m[dyn.MD + 1] * nu[1]),
-            o[Z + 2] + lam * (m[dyn.MD + 2] * nu[2]), o[Z + 3] + lam * (m[dyn.MD + 3] * nu[3]),
-            o[Z + 4] + lam * (m[dyn.MD + 4] * nu[4]), o[Z + 5] + lam * (m[dyn.MD + 5] * nu[5]))
+            z = o[at + Z_LAST + i]
+            o[at + Z + i] = z + dt * (-lam * z + lam * o[at + DRIVE + i])
+    z = at + Z
+    return (o[z] + lam * (m[dyn.MD] * nu[0]), o[z + 1] + lam * (m[dyn.MD + 1] * nu[1]),
+            o[z + 2] + lam * (m[dyn.MD + 2] * nu[2]), o[z + 3] + lam * (m[dyn.MD + 3] * nu[3]),
+            o[z + 4] + lam * (m[dyn.MD + 4] * nu[4]), o[z + 5] + lam * (m[dyn.MD + 5] * nu[5]))
 
 
 @njit
-def observer_applied(m: Arr, lam: float, o: Arr, tr: dyn.Trig, nu: Arr,
+def observer_applied(m: Arr, lam: float, o: Arr, at: int, tr: dyn.Trig, nu: Arr,
                      tau_applied: dyn.V6 | Arr) -> None:
     """The generalised force the thrusters produce over the coming interval (B T after
-    saturation): drive = n(eta, nu) - tau - lam M nu; ``tr`` = dynamics.trig(eta)."""
+    saturation): drive = n(eta, nu) - tau - lam M nu; ``tr`` = dynamics.trig(eta); the state
+    o[at:at + N_OBSERVER] as in ``observer_estimate``."""
     n = dyn.nominal_forces(m, tr, nu)
     for i in range(6):
-        o[DRIVE + i] = n[i] - tau_applied[i] - lam * (m[dyn.MD + i] * nu[i])
-        o[Z_LAST + i] = o[Z + i]
-    o[HAVE_DRIVE] = 1.0
+        o[at + DRIVE + i] = n[i] - tau_applied[i] - lam * (m[dyn.MD + i] * nu[i])
+        o[at + Z_LAST + i] = o[at + Z + i]
+    o[at + HAVE_DRIVE] = 1.0
 
 
 class DisturbanceObserver:
@@ -69,10 +72,10 @@ class DisturbanceObserver:
         self.d_hat: Vec = np.zeros(6)
 
     def estimate(self, nu: Vec, dt: float) -> Vec:
-        self.d_hat = np.array(observer_estimate(self.m, self.lam, self.o,
+        self.d_hat = np.array(observer_estimate(self.m, self.lam, self.o, 0,
                                                 np.asarray(nu, dtype=float), float(dt)))
         return self.d_hat
 
     def applied(self, eta: Vec, nu: Vec, tau_applied: Vec) -> None:
-        observer_applied(self.m, self.lam, self.o, dyn.trig(np.asarray(eta, dtype=float)),
+        observer_applied(self.m, self.lam, self.o, 0, dyn.trig(np.asarray(eta, dtype=float)),
                          np.asarray(nu, dtype=float), np.asarray(tau_applied, dtype=float))

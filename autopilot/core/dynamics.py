@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from autopilot.core.jit import njit_inline
+from autopilot.core.jit import njit, njit_inline
 from autopilot.core.model import Vec, VehicleModel
 
 Arr = Vec  # float64 arrays (the compiled functions take float64 only)
@@ -283,6 +283,16 @@ def plant_step(m: Arr, integrator: int, tr: Trig, eta: Arr, nu: Arr, tau: V6 | A
             eta_next[i] = eta[i] + dt * ed[i]
             nu_next[i] = nu[i] + dt * nu_next[i]
         return
+    _rk4(m, tr, eta, nu, (tau[0], tau[1], tau[2], tau[3], tau[4], tau[5]), vc_ned, dt,
+         eta_next, nu_next)
+
+
+@njit
+def _rk4(m: Arr, tr: Trig, eta: Arr, nu: Arr, tau: V6, vc_ned: Arr, dt: float,
+         eta_next: Arr, nu_next: Arr) -> None:
+    """Classical RK4 of ``plant_step``: a function of its own, so that its scratch arrays
+    never sit in the compiled loops that inline the Euler step (an array made or released
+    between two uses of another array keeps numba from pruning that one's reference counts)."""
     nd = np.empty(6)
     h = 0.5 * dt
     e, n = np.empty(6), np.empty(6)

@@ -75,7 +75,9 @@ def njit(fn: F) -> F:
     """Compile ``fn`` with numba (nopython, cached, no fast-math) where available."""
     if numba is None:
         return fn
-    compiled: F = numba.njit(cache=True, error_model="numpy")(fn)
+    # _nrt=True said explicitly: a function compiled on demand from a loop without reference
+    # counting (njit_loop) would otherwise inherit that loop's setting, and fail to allocate
+    compiled: F = numba.njit(cache=True, error_model="numpy", _nrt=True)(fn)
     return compiled
 
 
@@ -85,5 +87,21 @@ def njit_inline(fn: F) -> F:
     per array argument)."""
     if numba is None:
         return fn
-    compiled: F = numba.njit(cache=True, error_model="numpy", inline="always")(fn)
+    compiled: F = numba.njit(cache=True, error_model="numpy", inline="always",
+                                 _nrt=True)(fn)
     return compiled
+
+
+def njit_loop(fn: F) -> F:
+    """``njit`` without numba's reference counting, for a compiled loop over the step
+    functions (``sitl.kernel``) that allocates nothing: its caller owns every array it sees for
+    the whole call, so no count is needed. With counting, numba increfs and decrefs every array
+    argument of every function it inlines, once per step (atomic operations: about a quarter of
+    a run), and its pruner cannot remove them across the branches of the control step. An array
+    made inside such a function fails to compile; the functions it calls that do allocate (the
+    saturation-aware mixers, RK4) are compiled apart, with counting, and called."""
+    if numba is None:
+        return fn
+    compiled: F = numba.njit(cache=True, error_model="numpy", _nrt=False)(fn)
+    return compiled
+
