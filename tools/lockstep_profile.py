@@ -123,7 +123,7 @@ def stage_table(sitl_rows: np.ndarray, ap_rows: np.ndarray) -> list[tuple[str, f
     p0, p1, ans, s0, s1 = sitl_rows.T
     rx, h0, h1 = ap_rows.T
     # the autopilot's answer to SITL step k is the one handled between p1[k] and ans[k]
-    k = np.searchsorted(p0, h0) - 1
+    k = np.asarray(np.searchsorted(p0, h0)) - 1
     ok = (k >= 0) & (k < len(p0) - 1)
     k, rx, h0, h1 = k[ok], rx[ok], h0[ok], h1[ok]
     cols = {"p0": p0[k], "p1": p1[k], "ans": ans[k], "s0": s0[k], "s1": s1[k],
