@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from autopilot.core import dynamics as dyn
-from autopilot.core.jit import njit, njit_inline
+from autopilot.core.jit import njit_inline
 from autopilot.core.model import Vec, VehicleModel
 from autopilot.core.reference import Reference
 
@@ -139,7 +139,7 @@ def _aware(G: Arr, leak: float, i: int, K1_i: float, s_i: float, unmet_i: float)
     return rate - leak * (K1_i - G[K1_0, i])
 
 
-@njit
+@njit_inline
 def K1_rate_saturation_aware(G: Arr, leak: float, K1: V6 | Arr, s: V6 | Arr, unmet: V6 | Arr
                              ) -> V6:
     """Law (28) made aware of the actuators: on an axis whose tau the thrusters could not

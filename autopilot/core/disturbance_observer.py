@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from autopilot.core import dynamics as dyn
-from autopilot.core.jit import njit
+from autopilot.core.jit import njit_inline
 from autopilot.core.model import Vec, VehicleModel
 
 Arr = Vec  # float64 arrays (the compiled functions take float64 only)
@@ -29,7 +29,7 @@ Z, DRIVE, Z_LAST, HAVE_Z, HAVE_DRIVE = 0, 6, 12, 18, 19  # state vector
 N_OBSERVER = 20
 
 
-@njit
+@njit_inline
 def observer_estimate(m: Arr, lam: float, o: Arr, at: int, nu: Arr, dt: float) -> dyn.V6:
     """d_hat at this sample, advancing z over the interval dt since the last one:
     z[k] = z[k-1] + dt (-lam z[k-1] + lam drive[k-1]), d_hat = z + lam M nu. The observer's
@@ -48,7 +48,7 @@ def observer_estimate(m: Arr, lam: float, o: Arr, at: int, nu: Arr, dt: float) -
             o[z + 4] + lam * (m[dyn.MD + 4] * nu[4]), o[z + 5] + lam * (m[dyn.MD + 5] * nu[5]))
 
 
-@njit
+@njit_inline
 def observer_applied(m: Arr, lam: float, o: Arr, at: int, tr: dyn.Trig, nu: Arr,
                      tau_applied: dyn.V6 | Arr) -> None:
     """The generalised force the thrusters produce over the coming interval (B T after
