@@ -4,13 +4,20 @@ allows, and every DVL report would then be refused for ever (measured on the sta
 without bottom lock in POSHOLD, then every report gated, velocity test ratio 22.75). Two
 refused reports in a row that agree with each other say the DVL is right and the velocity
 wrong: the velocity prior is dropped and the report fused, as EKF3 resets its velocity when
-aiding resumes after a timeout. One outlier alone, or two that disagree, reset nothing."""
+aiding resumes after a timeout. One outlier alone, or two that disagree, reset nothing.
+And a pose-only ODOMETRY (no velocity) is fused."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from autopilot.core.estimator import Estimator, EstimatorSettings
+from autopilot.vehicle.navigator import Navigator
+from autopilot.vehicle.param_registry import ParamSet
+from autopilot.vehicle.sensor_input import DepthSample, ImuSample, MagSample, OdometrySample
+from sitl.mag_sim import earth_field_ned
 
 G = 9.80665
 RATE = 200.0
@@ -62,3 +69,27 @@ def test_one_outlier_or_two_disagreeing_reports_reset_nothing() -> None:
     t = short.t
     assert short.update_dvl(t - 0.2, np.array([1e-4, 0, 0]), COV).reason == "gated"
     assert short.update_dvl(t, np.array([1e-4, 0, 0]), COV).reason == "gated"
+
+
+def test_pose_only_odometry_is_fused() -> None:
+    """MAVLink ODOMETRY with NaN velocity means "pose only" (a VIO or motion capture that
+    sends no velocity): the Navigator fuses the pose, the velocity rows given the estimate's
+    own velocity with a variance that carries no information (before, the whole message was
+    refused as non-finite)."""
+    p = ParamSet({"NAV_SOURCE": 2})
+    nav = Navigator(p)
+    field = earth_field_ned(p["MAG_INTENS"], p["MAG_INC"], p["MAG_DEC"]) + np.array(
+        [p["MAG_OFS_X"], p["MAG_OFS_Y"], p["MAG_OFS_Z"]])
+    for k in range(1, 260):  # 1.3 s at rest, level, heading north: the static alignment
+        t = k / RATE
+        nav.feed(ImuSample(t, np.zeros(3), np.array([0.0, 0.0, -G]), 1e-8, 1e-6))
+        if k % 4 == 0:
+            nav.feed(MagSample(t, field, 1e-5))
+            nav.feed(DepthSample(t, 1.0, 1e-4, math.nan))
+    assert nav.aligned
+    nan3 = np.full(3, math.nan)
+    r = nav.feed(OdometrySample(nav.est.t, np.array([0.0, 0.0, 1.0]),
+                                np.array([1.0, 0.0, 0.0, 0.0]), nan3,
+                                np.eye(6) * 1e-4, np.full((3, 3), math.nan)))
+    assert r is not None and r.accepted, r
+    assert "odometry" in nav.last_fused

@@ -54,6 +54,7 @@ from autopilot.vehicle.sensor_input import (
 
 ALIGN_S = 1.0  # s of IMU samples at rest for the static alignment
 AIDING_S = 2.0  # s: a kind of measurement fused this recently counts as aiding now
+POSE_ONLY_VEL_SD = 1.0e3  # m/s: an ODOMETRY without velocity fuses its pose only
 # EKF_STATUS_REPORT flags (MAVLink's EKF_STATUS_FLAGS, as ArduPilot sets them)
 EKF_ATTITUDE, EKF_VELOCITY_HORIZ, EKF_VELOCITY_VERT, EKF_POS_HORIZ_REL = 1, 2, 4, 8
 EKF_POS_HORIZ_ABS, EKF_POS_VERT_ABS, EKF_CONST_POS_MODE = 16, 32, 128
@@ -145,9 +146,15 @@ class Navigator:
         if isinstance(s, OdometrySample):
             q = s.quat_wxyz
             cov = f64(s.pose_cov)
+            vel, vel_cov = f64(s.vel_body), f64(s.vel_cov)
+            if not (np.all(np.isfinite(vel)) and np.all(np.isfinite(vel_cov))):
+                # pose only (MAVLink's NaN velocity): the velocity rows carry no information,
+                # the estimate's own velocity with a variance of (POSE_ONLY_VEL_SD)^2
+                vel = self.est.velocity_body()
+                vel_cov = np.eye(3) * POSE_ONLY_VEL_SD ** 2
             return self._count("odometry", self.est.update_odometry(
-                s.t, f64(s.pos_ned), f64([q[1], q[2], q[3], q[0]]), f64(s.vel_body),
-                cov[:3, :3], cov[3:, 3:], f64(s.vel_cov)), s.t)
+                s.t, f64(s.pos_ned), f64([q[1], q[2], q[3], q[0]]), vel,
+                cov[:3, :3], cov[3:, 3:], vel_cov), s.t)
         return None
 
     def _calibrated(self, s: MagSample) -> NDArray[np.float64]:
