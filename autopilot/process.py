@@ -217,6 +217,10 @@ class AutopilotProcess:
                 next_service = wall + SERVICE_PERIOD
                 for msg, sender in self.mavlink.ep.receive():
                     self.mavlink.handle(msg, sender)
+                    # a navigation sample that arrived meanwhile is answered before the next
+                    # message: a flood of ground-station traffic does not delay control
+                    for r in self.node.poll(0.0):
+                        self.handle(r)
                 self.mavlink.service(wall)
                 if self.mavlink.reboot_requested:
                     self.say("reboot requested over MAVLink")
