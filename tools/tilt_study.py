@@ -31,6 +31,7 @@ from autopilot.vehicle.param_registry import ParamSet
 from sitl.metrics import T_SETTLE, compute_metrics
 from sitl.physical_limit import infeasible_at_every_tilt, infeasible_steps
 from sitl.simulation import simulate
+from tools.saturation_study import parse_seeds
 
 ROOT = Path(__file__).resolve().parents[1]
 SATURATION_AWARE = {"ASMC_ADAPT": 1.0, "ASMC_LEAK": 0.02, "ASMC_DOB_W": 16.0, "THR_ALLOC": 2.0}
@@ -122,13 +123,6 @@ def tables(seeds: Sequence[int], off: dict[str, SeedResult],
             f"{_m(t.rmse)} | {_m(t.rmse_pos_heading)} | {t.max_roll_deg:.1f} / "
             f"{t.max_pitch_deg:.1f} | {t.chattering:.2f} |")
     return "\n".join(lines)
-
-
-def parse_seeds(text: str) -> list[int]:
-    if "-" in text:
-        a, b = text.split("-", 1)
-        return list(range(int(a), int(b) + 1))
-    return [int(x) for x in text.split(",")]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
