@@ -7,7 +7,11 @@ DVL-A50 as ``uuv-sitl``) decoded by the autopilot's own link code and fed to its
   put on the bus, decoded by ``autopilot.links.can_sensors.CanSensorDecoder`` (no frames:
   the frame codec is tested frame for frame elsewhere);
 * the DVL's reports are the A50's JSON lines, read by ``autopilot.links.dvl_a50.
-  DvlA50Client.feed`` (its clock the simulation's, the DVL's epoch 0: no socket, no thread).
+  DvlA50Client.feed`` (its clock the simulation's, the DVL's epoch 0: no socket, no thread);
+* the position fixes (USBL_ENABLE, MOCAP_ENABLE, and the motion capture of NAV_SOURCE 2) are
+  the MAVLink messages ``uuv-sitl`` sends (sitl/position_fixes.py), parsed from their bytes
+  and unpacked by the autopilot's ``links/position_fix_input.py``, as its MAVLink server
+  does (no socket: each is taken when the SITL would send it, its latency after validity).
 
 So one seeded run of the stepwise simulation equals, sample for sample, what the autopilot's
 estimator gets in lockstep SITL, up to the transports (float16/float32 fields as on the bus).
@@ -15,11 +19,22 @@ estimator gets in lockstep SITL, up to the transports (float16/float32 fields as
 
 from __future__ import annotations
 
+from typing import Any
+
+from autopilot.core.geodesy import Origin
 from autopilot.links.can_sensors import CanSensorDecoder
 from autopilot.links.dvl_a50 import DvlA50Client
+from autopilot.links.mavlink.dialect import mavlink
+from autopilot.links.mavlink.position_inputs import DEFAULT_SD
+from autopilot.links.position_fix_input import (
+    from_gps_input,
+    from_odometry,
+    from_vision_position,
+)
 from autopilot.vehicle.nav_input import NavSample
 from autopilot.vehicle.navigator import Navigator
 from autopilot.vehicle.param_registry import ParamSet
+from sitl.position_fixes import PositionFixes
 from sitl.sensor_bank import SensorBank
 from sitl.truth import StepMotion
 
@@ -33,6 +48,11 @@ class OnboardNav:
         # not started: no socket, no thread; feed() is the line handler its thread runs
         self.dvl = DvlA50Client("127.0.0.1", 0, clock=lambda: self.now, offset=0.0)
         self.bank = SensorBank(params, self._publish, epoch_unix=0.0, dvl_sink=self._dvl_line)
+        self.origin = Origin.from_degrees(params["NAV_ORIGIN_LAT"], params["NAV_ORIGIN_LON"],
+                                          params["NAV_ORIGIN_ALT"])
+        self.max_range = float(params["MIS_MAX_DIST"])
+        self.fixes = PositionFixes(params, send=self._mavlink_bytes)
+        self.parser = mavlink.MAVLink(None)
 
     def _publish(self, message: object) -> None:
         got = self.decoder.decode(message)
@@ -44,12 +64,31 @@ class OnboardNav:
         for got in self.dvl.take():
             self.navigator.feed(got)
 
+    def _mavlink_bytes(self, data: bytes) -> None:
+        for msg in self.parser.parse_buffer(data) or []:
+            got = self._unpack(msg)
+            if got is not None:
+                self.navigator.feed(got)
+
+    def _unpack(self, msg: Any) -> Any:
+        kind = msg.get_type()
+        if kind == "GPS_INPUT":
+            return from_gps_input(msg, self.origin, DEFAULT_SD, self.max_range)
+        if kind == "GLOBAL_VISION_POSITION_ESTIMATE":
+            return from_vision_position(msg, DEFAULT_SD, self.max_range)
+        if kind == "ODOMETRY":
+            return from_odometry(msg)
+        return None
+
     def after_step(self, step: StepMotion, thrust: list[float]) -> None:
         """The plant went through ``step``: its sensor samples into the estimator."""
         self.now = step.t0 + step.dt
         # the ESCs' reported current, as esc.Status gives it to the autopilot (MAG_MOT_*)
         self.navigator.motor_current = self.bank.mag.thruster_current(thrust)
         self.bank.after_step(step, thrust)
+        if self.fixes.active:
+            self.fixes.sample(self.now, step.at)
+            self.fixes.send_due(self.now)
 
     def sample(self) -> NavSample | None:
         """The estimate the controller flies on (None while aligning)."""
@@ -63,5 +102,6 @@ class OnboardNav:
         """The sensors published and what the estimator fused and rejected."""
         e = self.navigator.est
         fused = ", ".join(f"{k.name.lower()} {n}" for k, n in sorted(e.counters.fused.items()))
-        return (f"sensors: {self.bank.summary()}\nestimator fused: {fused}; rejected: "
+        fixes = f"; position fixes: {self.fixes.summary()}" if self.fixes.active else ""
+        return (f"sensors: {self.bank.summary()}{fixes}\nestimator fused: {fused}; rejected: "
                 f"{self.navigator.rejections.summary()}")

@@ -56,8 +56,29 @@ def upper_triangle(diag: list[float]) -> list[float]:
     return out
 
 
+class UdpSender:
+    """The fixes' transport on a vehicle (and in ``uuv-sitl``): datagrams to the autopilot's
+    MAVLink port."""
+
+    def __init__(self, target: tuple[str, int]) -> None:
+        family = socket.AF_INET6 if ":" in target[0] else socket.AF_INET
+        self.sock = socket.socket(family, socket.SOCK_DGRAM)
+        self.sock.setblocking(False)
+        self.target = target
+
+    def __call__(self, data: bytes) -> None:
+        self.sock.sendto(data, self.target)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
 class PositionFixes:
-    def __init__(self, params: ParamSet, target: tuple[str, int]) -> None:
+    """``send`` takes one encoded MAVLink message (OSError when it cannot go): a
+    ``UdpSender``, or in process (``uuv-sim``, sitl/onboard_nav.py) the autopilot's parser."""
+
+    def __init__(self, params: ParamSet, target: tuple[str, int] | None = None,
+                 send: Callable[[bytes], None] | None = None) -> None:
         self.usbl_kind = int(params["USBL_ENABLE"])
         self.mocap_on = int(params["NAV_SOURCE"]) == 2 or int(params["MOCAP_ENABLE"]) == 1
         self.origin = origin_from_params(params)
@@ -73,10 +94,13 @@ class PositionFixes:
         self.gps = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=mavlink.MAV_COMP_ID_GPS)
         self.vio = mavlink.MAVLink(None, srcSystem=sysid,
                                    srcComponent=mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY)
-        family = socket.AF_INET6 if ":" in target[0] else socket.AF_INET
-        self.sock = socket.socket(family, socket.SOCK_DGRAM)
-        self.sock.setblocking(False)
-        self.target = target
+        if (target is None) == (send is None):
+            raise ValueError("PositionFixes needs exactly one of a UDP target and a sender")
+        self.udp: UdpSender | None = None
+        if send is None:
+            assert target is not None
+            self.udp = send = UdpSender(target)
+        self.send = send
         self.pending: list[tuple[float, str, bytes]] = []
         self.sent = {"usbl": 0, "odometry": 0}
         self.send_errors = 0
@@ -99,7 +123,7 @@ class PositionFixes:
         while self.pending and self.pending[0][0] <= t + 1e-9:
             _, kind, data = self.pending.pop(0)
             try:
-                self.sock.sendto(data, self.target)
+                self.send(data)
                 self.sent[kind] += 1
             except OSError:
                 self.send_errors += 1
@@ -143,5 +167,6 @@ class PositionFixes:
                 f"{self.send_errors}")
 
     def close(self) -> None:
-        self.sock.close()
+        if self.udp is not None:
+            self.udp.close()
 

@@ -2,8 +2,10 @@
 
 ``--set NAV_SOURCE=1``: the controller flies on the onboard estimator fed by the simulated
 sensors, in process and step by step (sitl/onboard_nav.py; the compiled kernel stays on the
-ideal state). The metrics are then those of the flight from the moment the estimator had
-converged and the trajectory began (as ``uuv-autopilot --arm-on-start``), plus the
+ideal state); ``NAV_SOURCE=2`` the same with the motion capture's ODOMETRY in place of the
+DVL, and ``USBL_ENABLE`` / ``MOCAP_ENABLE`` add their fixes, as in ``uuv-sitl``. The
+metrics are then those of the flight from the moment the estimator had converged and the
+trajectory began (as ``uuv-autopilot --arm-on-start``), plus the
 estimation figures. ``--runs`` runs the seeds one after another (docs/sim.md).
 """
 
@@ -130,7 +132,7 @@ def result_metrics(params: ParamSet, r: SimResult) -> RunMetrics:
                            r.saturated[k], r.s[k], r.vc_ned[k])
 
 
-def format_navigation(r: SimResult) -> str:
+def format_navigation(r: SimResult, source: int) -> str:
     """On sensors: the estimation error (estimate - truth) and drift after the start."""
     assert r.eta_hat is not None and r.nu_hat is not None
     k, t = _flown(r)
@@ -153,7 +155,7 @@ def format_navigation(r: SimResult) -> str:
         ("horizontal drift at the end",
          f"{horiz[-1]:.3f} m over {dist:.1f} m ({100 * horiz[-1] / max(dist, 1e-9):.2f} %)"),
     ]
-    title = f"navigation on sensors (NAV_SOURCE 1), {t[-1] + r.dt:g} s flown"
+    title = f"navigation on sensors (NAV_SOURCE {source}), {t[-1] + r.dt:g} s flown"
     width = max(len(a) for a, _ in rows)
     return "\n".join([title, "-" * len(title)] + [f"{a:<{width}}  {b}" for a, b in rows])
 
@@ -179,23 +181,20 @@ def run(args: argparse.Namespace) -> int:
     if problems:
         fail(PROG, "; ".join(problems))
     source = int(params["NAV_SOURCE"])
-    if source == 2:
-        fail(PROG, "NAV_SOURCE 2 (external odometry) is not simulated in process; "
-                   "use uuv-stack --set NAV_SOURCE=2")
-    if source == 1 and args.duration <= SENSOR_MIN_DURATION:
-        fail(PROG, f"--duration must exceed {SENSOR_MIN_DURATION:g} s with NAV_SOURCE 1 (the "
-                   f"estimator aligns at rest first), got {args.duration:g}")
+    if source != 0 and args.duration <= SENSOR_MIN_DURATION:
+        fail(PROG, f"--duration must exceed {SENSOR_MIN_DURATION:g} s with NAV_SOURCE {source} "
+                   f"(the estimator aligns at rest first), got {args.duration:g}")
     if args.runs is not None:
         return run_batch(args, params)
     if args.duration < params["SIM_DT"]:
         fail(PROG, f"--duration {args.duration:g} s is shorter than one step "
                    f"({params['SIM_DT']:g} s)")
     try:
-        if source == 1:
+        if source != 0:
             result, nav = simulate_on_sensors(params, args.duration, args.controller,
                                               args.scenario)
             if not args.quiet:
-                print(format_navigation(result) + "\n" + nav.summary() + "\n")
+                print(format_navigation(result, source) + "\n" + nav.summary() + "\n")
         else:
             result = simulate(params, args.duration, args.controller, args.scenario)
     except SimulationDiverged as exc:
@@ -237,7 +236,7 @@ def run_batch(args: argparse.Namespace, params: ParamSet) -> int:
         fail(PROG, "--log and --plots are for single runs; --runs writes --runs-csv")
     first = int(params["SIM_SEED"])
     seeds = list(range(first, first + args.runs))
-    if int(params["NAV_SOURCE"]) == 1:
+    if int(params["NAV_SOURCE"]) != 0:
         return run_batch_on_sensors(args, params, seeds)
     n_steps = int(round(args.duration / params["SIM_DT"]))
     columns: dict[str, float | str] = {"controller": args.controller, **{
@@ -274,10 +273,11 @@ def run_batch(args: argparse.Namespace, params: ParamSet) -> int:
 
 
 def run_batch_on_sensors(args: argparse.Namespace, params: ParamSet, seeds: list[int]) -> int:
-    """--runs with NAV_SOURCE 1: the stepwise runs on sensors, one seed after another (each
+    """--runs with NAV_SOURCE 1 or 2: the stepwise runs on sensors, one seed after another (each
     seed draws the sensors' noise, the current and the turn-on biases); the same CSV and
     summary as the compiled campaigns, the metrics from each run's trajectory start."""
-    columns: dict[str, float | str] = {"controller": args.controller, "NAV_SOURCE": 1.0}
+    columns: dict[str, float | str] = {"controller": args.controller,
+                                       "NAV_SOURCE": float(params["NAV_SOURCE"])}
     rows = []
     model = config.vehicle_model(params)
     try:
@@ -292,8 +292,8 @@ def run_batch_on_sensors(args: argparse.Namespace, params: ParamSet, seeds: list
             rows.append(metric_vector(model, t, r.eta[k], r.eta_d[k], r.thrust[k],
                                       r.saturated[k], r.s[k], r.vc_ned[k]))
             if not args.quiet:
-                print(f"seed {seed}: " + format_navigation(r).splitlines()[3].strip(),
-                      file=sys.stderr)
+                line = format_navigation(r, int(p["NAV_SOURCE"])).splitlines()[3]
+                print(f"seed {seed}: {line.strip()}", file=sys.stderr)
     except Stopped as stop:
         print(f"{PROG}: stopped by {stop.name} after {len(rows)} of {len(seeds)} runs; "
               "nothing written", file=sys.stderr)

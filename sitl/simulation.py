@@ -120,7 +120,7 @@ def simulate_stepwise(params: ParamSet, duration: float, controller: str = "ants
 
 def simulate_on_sensors(params: ParamSet, duration: float, controller: str = "antsmc",
                         scenario: str = "paper-helix") -> tuple[SimResult, OnboardNav]:
-    """The stepwise loop flown on the onboard estimator (NAV_SOURCE 1); also returns the
+    """The stepwise loop flown on the onboard estimator (NAV_SOURCE 1 or 2); also returns the
     navigation (its Navigator, rejection counts and sensor bank)."""
     plant = PlantRunner(params)
     n = _steps(params, duration)

@@ -504,8 +504,9 @@ def test_output_predictor_spreads_a_correction_over_tau() -> None:
     the output's position, integrating its own velocity, trails by e_p[k] = k dt beta^k Delta
     = Delta t exp(-t / tau) (the discrete solution of e_p' = e_v - e_p / tau), largest at t =
     tau, Delta tau / e = 1.8 mm. The largest change of the output's velocity over one 10 ms
-    control step is Delta (1 - beta^2) ~ Delta dt_c / tau = 0.2 mm/s: 2 % of the step."""
-    op = OutputPredictor(OutputSettings(tau_s=0.5, rate_cutoff_hz=10.0))
+    control step is Delta (1 - beta^2) ~ Delta dt_c / tau = 0.2 mm/s: 2 % of the step. (The
+    proportional law alone, integral 0; the integral action: the two tests after this one.)"""
+    op = OutputPredictor(OutputSettings(tau_s=0.5, rate_cutoff_hz=10.0, integral=0.0))
     dt, tau, delta = 0.005, 0.5, 0.01
     x0 = _level_state()
     x1 = x0.copy()
@@ -527,6 +528,59 @@ def test_output_predictor_spreads_a_correction_over_tau() -> None:
     steps = np.abs(np.diff(vs[::2]))  # per 10 ms control step
     assert steps.max() == pytest.approx(delta * (1 - math.exp(-0.01 / tau)), rel=1e-9)
     assert steps.max() < 0.021 * delta
+
+
+def test_output_predictor_integral_action_is_critically_damped() -> None:
+    """With the integral action (default, k = 0.25 / tau^2 on the integral I of e: e' = -e /
+    tau - k I, I' = e), s^2 + s / tau + 1 / (4 tau^2) = (s + 1 / (2 tau))^2: a double root,
+    the fastest response without oscillation. From e(0) = Delta, e'(0) = -Delta / tau (I(0) =
+    0): e(t) = Delta (1 - t / (2 tau)) exp(-t / (2 tau)). Its first slope is the
+    proportional law's (no harsher on a step), it crosses zero at 2 tau and undershoots by
+    Delta / e^2 = 13.5 % at 4 tau (the integral must return to zero, so the area under e
+    does). The discrete law (decay exp(-dt / tau), then I += e dt, e -= k I dt) is within
+    0.1 % of Delta of it at 200 Hz (measured 0.044 %)."""
+    dt, tau, delta = 0.005, 0.5, 0.01
+    op = OutputPredictor(OutputSettings(tau_s=tau))
+    x0 = _level_state()
+    x1 = x0.copy()
+    x1[3] += delta
+    op.correct(x0, x1)
+    f_level = np.array([0.0, 0.0, -9.80665])
+    low = 0.0
+    for k in range(1, 801):
+        op.predict(dt, x1, np.zeros(3), f_level)
+        t = k * dt
+        _, v, _, _ = op.state(x1)
+        e = x1[3] - v[0]
+        assert e == pytest.approx(delta * (1 - t / (2 * tau)) * math.exp(-t / (2 * tau)),
+                                  abs=1e-3 * delta)
+        low = min(low, e)
+    assert low == pytest.approx(-delta / math.e ** 2, rel=0.01)
+
+
+def test_output_predictor_integral_action_removes_the_lag_of_steady_corrections() -> None:
+    """The filter corrected by the same delta = 1e-5 m/s at every IMU sample (a bias the
+    filter learns slowly, so every update pulls its velocity the same way: measured in process
+    on motion capture, the output's velocity 30-100 mm/s behind the filter's for 15 s): the
+    proportional law's output lags by the sum of the decaying corrections, delta beta / (1 -
+    beta) = 99.5 delta (tau / dt); with the integral action the lag goes to zero (within one
+    correction, delta, between two samples)."""
+    dt, tau, delta = 0.005, 0.5, 1e-5
+    f_level = np.array([0.0, 0.0, -9.80665])
+    lag = {}
+    for integral in (0.0, 0.25):
+        op = OutputPredictor(OutputSettings(tau_s=tau, integral=integral))
+        x = _level_state()
+        for _ in range(4000):  # 20 s = 40 tau
+            after = x.copy()
+            after[3] += delta
+            op.correct(x, after)
+            x = after
+            op.predict(dt, x, np.zeros(3), f_level)
+        lag[integral] = x[3] - op.state(x)[1][0]
+    beta = math.exp(-dt / tau)
+    assert lag[0.0] == pytest.approx(delta * beta / (1 - beta), rel=1e-6)
+    assert abs(lag[0.25]) <= 1.001 * delta, lag
 
 
 def test_output_predictor_without_corrections_is_the_filter() -> None:
@@ -567,7 +621,7 @@ def test_output_predictor_bias_correction_reaches_the_attitude_smoothly() -> Non
     attitude error e_th obeys e_th' = -R e_bg - e_th / tau: e_th = -Delta t exp(-t / tau)
     (here R = I), at most Delta tau / e = 0.18 mrad; and the output's rate goes to the
     filter's as Delta exp(-t / tau)."""
-    op = OutputPredictor(OutputSettings(tau_s=0.5, rate_cutoff_hz=1e6))
+    op = OutputPredictor(OutputSettings(tau_s=0.5, rate_cutoff_hz=1e6, integral=0.0))
     x0 = _level_state((0.0, 0.0, 0.0))
     x1 = x0.copy()
     x1[12] += 1e-3

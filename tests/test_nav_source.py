@@ -5,6 +5,7 @@ NAV_SOURCE=1``, the same simulated sensors, link decoders and estimator, no I/O)
 
 from __future__ import annotations
 
+import re
 import socket
 import time
 from pathlib import Path
@@ -12,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from autopilot.core.estimator import Kind
 from autopilot.links.csv_log import read_csv
 from autopilot.vehicle.param_registry import ParamSet
 from sitl.simulation import SimResult, simulate_on_sensors
@@ -144,19 +146,57 @@ def test_helix_on_sensors_in_process(figure) -> None:
                f"{f['own'] * 1000:.1f} mm, chattering {f['chatter']:.2f} N/step")
 
 
+def test_motion_capture_in_process_under_the_paper_currents(figure) -> None:
+    """NAV_SOURCE 2 in process, the paper's currents, seeds 1 and 3, 30 s. The current moves
+    the vehicle while it aligns (1 s at rest, thrust zero), so the first motion-capture pose
+    is 0.1-0.3 m from the aligned start, tens of its 1 mm sigmas: before the position reset
+    that pose and every later one were gated, 437 of 1499 on seed 1, and the filter's
+    horizontal error was 1.8 m RMSE. Now the first refused pose resets the position (said
+    once), at most 1 % of the poses are refused after it (measured 1 and 8 of 1449, one of
+    them too old on each), and the
+    filter's horizontal error after the start is within the issue's 1 cm (measured 2.7 mm
+    RMSE)."""
+    for seed in (1, 3):
+        p = ParamSet()
+        p.set("NAV_SOURCE", 2)
+        p.set("SIM_SEED", seed)
+        r, nav = simulate_on_sensors(p, 30.0)
+        assert r.eta_filter is not None
+        k = slice(int(round(r.t_start / r.dt)), None)
+        e = (r.eta_filter - r.eta)[k]
+        horiz = float(np.sqrt(np.mean(e[:, 0] ** 2 + e[:, 1] ** 2)))
+        resets = [m for m in nav.navigator.events if "position reset to the ODOMETRY" in m]
+        fused = nav.navigator.est.counters.fused[Kind.ODOMETRY]
+        gated = nav.navigator.rejections.total("odometry")  # gated, and one too old
+        assert len(resets) == 1, nav.navigator.events
+        assert gated <= 0.01 * fused, nav.summary()
+        assert horiz <= 0.01, horiz
+        figure(f"motion capture in process, paper currents, seed {seed}: filter horizontal "
+               f"error {horiz * 1000:.1f} mm RMSE, {gated} poses refused")
+
+
 def test_uuv_sim_on_sensors_and_its_bad_values() -> None:
     """``uuv-sim --set NAV_SOURCE=1`` flies on the in-process sensors and estimator and prints
-    the estimation figures with its metrics; what it cannot do is one line and exit code 2:
-    NAV_SOURCE 2 (odometry is not simulated in process), too short a flight to align, and an
-    out-of-range NAV_SOURCE (the parameter schema's 0-2)."""
+    the estimation figures with its metrics, ``NAV_SOURCE=2`` the same on motion capture
+    (8 s at 50 Hz: 399 ODOMETRY messages, the last still within its 10 ms latency; the 50 of
+    the first second come while the filter aligns, the 349 after it are fused: at least 340
+    asserted); what it cannot do is one line and exit
+    code 2: too short a flight to align, and an out-of-range NAV_SOURCE (the parameter
+    schema's 0-2)."""
     ok = run_cli("uuv-sim", "--set", "NAV_SOURCE=1", "--duration", "8", "--currents", "off",
                  "--integrator", "rk4", timeout=300)
     assert ok.returncode == 0, ok.stderr[-2000:]
     assert "navigation on sensors (NAV_SOURCE 1)" in ok.stdout
     assert "horizontal estimation error RMSE" in ok.stdout and "chattering index" in ok.stdout
     assert "estimator fused: depth" in ok.stdout
-    for bad, why in ((("--set", "NAV_SOURCE=2"), "NAV_SOURCE 2"),
-                     (("--set", "NAV_SOURCE=1", "--duration", "1.5"), "must exceed 2 s"),
+    mocap = run_cli("uuv-sim", "--set", "NAV_SOURCE=2", "--duration", "8", "--currents", "off",
+                    timeout=300)
+    assert mocap.returncode == 0, mocap.stderr[-2000:]
+    assert "navigation on sensors (NAV_SOURCE 2)" in mocap.stdout
+    assert "ODOMETRY 399" in mocap.stdout  # 50 Hz for 8 s, the last one still in its latency
+    fused = re.search(r"odometry (\d+)", mocap.stdout)
+    assert fused is not None and int(fused.group(1)) >= 340, mocap.stdout
+    for bad, why in ((("--set", "NAV_SOURCE=1", "--duration", "1.5"), "must exceed 2 s"),
                      (("--set", "NAV_SOURCE=3"), "NAV_SOURCE")):
         proc = run_cli("uuv-sim", *bad, "--quiet")
         assert proc.returncode == 2, (bad, proc.stderr)

@@ -108,6 +108,17 @@ class EstimatorSettings:
     vel_reset_gap: float = 1.0  # s
     vel_reset_agree: float = 0.2  # m/s
     vel_reset_sd: float = 10.0  # m/s, the prior the reset fuses against (~ none)
+    # position reset (as EKF3 resets its position to a position source when that aiding
+    # starts, and after it has been refused too long): the first fix of a position source
+    # (USBL, odometry) that the gate refuses replaces the dead-reckoned start (the alignment's
+    # origin is an assumption: the vehicle may have drifted while it aligned); so do two
+    # refused fixes in a row, after pos_reset_after without one fused, whose innovations
+    # agree within pos_reset_agree at most pos_reset_gap apart. Odometry's velocity prior is
+    # dropped with the position's (it measures both).
+    pos_reset_after: float = 5.0  # s
+    pos_reset_gap: float = 2.0  # s
+    pos_reset_agree: float = 0.5  # m
+    pos_reset_sd: float = 100.0  # m, the prior the reset fuses against (~ none)
     # latency
     history_s: float = 1.0  # s of checkpoints kept (>= the largest measurement latency)
     future_tol_s: float = 0.02  # s a time of validity may lie after the newest IMU sample
@@ -535,7 +546,7 @@ class _Meas:
     z: Arr
     Rm: Arr
     accepted: bool = True
-    reset: bool = False  # a velocity reset: the velocity prior dropped before it is fused
+    reset: tuple[int, ...] = ()  # a reset: these blocks' priors dropped before it is fused
 
 
 class Estimator:
@@ -568,6 +579,8 @@ class Estimator:
         self._last_vel_aid = -math.inf
         self._refused_dvl: tuple[float, Arr] | None = None  # the last gated DVL report
         self.last_reset_gap = math.nan  # s without velocity aiding before the last reset
+        self._last_pos_aid = -math.inf
+        self._refused_pos: tuple[float, Arr] | None = None  # the last gated fix's innovation
         self._no_freeze = np.zeros(self.n)
         self._mag_freeze = np.zeros(self.n)
         self._mag_freeze[_MAG_FROZEN] = 1.0
@@ -721,13 +734,17 @@ class Estimator:
         meas = _Meas(kind, t_valid, z, Rm)
         j = self._slot(k)
         r = self._fuse(meas, self._X[j], self._P[j], self._imu[j, :3], gate=True)
-        if r.reason == "gated" and kind == Kind.DVL and self._velocity_reset_due(t_valid, z):
-            meas.reset = True
-            self.last_reset_gap = t_valid - self._last_vel_aid
-            self._drop_velocity_prior(self._P[j])
-            got = self._fuse(meas, self._X[j], self._P[j], self._imu[j, :3], gate=False)
-            r = Result(got.accepted, "velocity-reset" if got.accepted else got.reason,
-                       r.nis, r.test_ratio)
+        if r.reason == "gated":
+            reset = self._reset_due(meas, self._X[j])
+            if reset:
+                meas.reset = reset
+                if DV in reset:
+                    self.last_reset_gap = t_valid - self._last_vel_aid
+                self._drop_priors(self._P[j], reset)
+                got = self._fuse(meas, self._X[j], self._P[j], self._imu[j, :3], gate=False)
+                why = "position-reset" if DP in reset else "velocity-reset"
+                r = Result(got.accepted, why if got.accepted else got.reason, r.nis,
+                           r.test_ratio)
         meas.accepted = r.accepted
         if r.accepted:
             self._meas.setdefault(k, []).append(meas)
@@ -735,6 +752,8 @@ class Estimator:
                 self._replay(k + 1)
             if kind in (Kind.DVL, Kind.ODOMETRY, Kind.DVL_WATER):
                 self._last_vel_aid = max(self._last_vel_aid, t_valid)
+            if kind in (Kind.POSITION, Kind.ODOMETRY):
+                self._last_pos_aid = max(self._last_pos_aid, t_valid)
         return self._count(kind, r)
 
     def _replay(self, k_from: int) -> None:
@@ -743,7 +762,7 @@ class Estimator:
             j = self._slot(k)
             for m in self._meas.get(k, ()):
                 if m.reset:
-                    self._drop_velocity_prior(self._P[j])
+                    self._drop_priors(self._P[j], m.reset)
                 self._fuse(m, self._X[j], self._P[j], self._imu[j, :3], gate=False)
 
     def _velocity_reset_due(self, t_valid: float, z: Arr) -> bool:
@@ -756,10 +775,34 @@ class Estimator:
         return bool(0.0 < t_valid - prev[0] <= s.vel_reset_gap
                     and float(np.linalg.norm(z - prev[1])) <= s.vel_reset_agree)
 
-    def _drop_velocity_prior(self, P: Arr) -> None:
-        P[DV:DV + 3, :] = 0.0
-        P[:, DV:DV + 3] = 0.0
-        P[DV:DV + 3, DV:DV + 3] = np.eye(3) * self.s.vel_reset_sd ** 2
+    def _reset_due(self, m: _Meas, x: Arr) -> tuple[int, ...]:
+        """The blocks (DP, DV) whose priors a refused measurement replaces, if any."""
+        if m.kind == Kind.DVL:
+            return (DV,) if self._velocity_reset_due(m.t_valid, m.z) else ()
+        if m.kind in (Kind.POSITION, Kind.ODOMETRY):
+            drop = (DP, DV) if m.kind == Kind.ODOMETRY else (DP,)
+            return drop if self._position_reset_due(m.t_valid, m.z[:3] - x[P_:P_ + 3]) else ()
+        return ()
+
+    def _position_reset_due(self, t_valid: float, innovation: Arr) -> bool:
+        """The first fix of a position source, or long without one fused and this refused
+        fix's innovation agrees with the previous refused one's: the dead-reckoned position is
+        what is wrong, not the fixes."""
+        s = self.s
+        prev, self._refused_pos = self._refused_pos, (t_valid, innovation.copy())
+        if self._last_pos_aid == -math.inf:
+            return True
+        if t_valid - self._last_pos_aid <= s.pos_reset_after or prev is None:
+            return False
+        return bool(0.0 < t_valid - prev[0] <= s.pos_reset_gap
+                    and float(np.linalg.norm(innovation - prev[1])) <= s.pos_reset_agree)
+
+    def _drop_priors(self, P: Arr, blocks: tuple[int, ...]) -> None:
+        for b in blocks:
+            sd = self.s.pos_reset_sd if b == DP else self.s.vel_reset_sd
+            P[b:b + 3, :] = 0.0
+            P[:, b:b + 3] = 0.0
+            P[b:b + 3, b:b + 3] = np.eye(3) * sd ** 2
 
     def _count(self, kind: Kind, r: Result) -> Result:
         self.counters.add(kind, r)
@@ -1007,14 +1050,15 @@ class Estimator:
 # ---------------------------------------------------------------- the controller's output
 @dataclass(frozen=True)
 class OutputSettings:
-    """The output predictor's two time constants (docs/estimator.md, "What the controller
-    flies on")."""
+    """The output predictor's time constants and integral gain (docs/estimator.md, "What the
+    controller flies on")."""
 
     tau_s: float = 0.5  # s, time constant over which a measurement's correction is applied
     rate_cutoff_hz: float = 10.0  # Hz, first-order low-pass of the body rates (gyro noise)
+    integral: float = 0.25  # k tau^2 of the integral action on e_p, e_v, e_th (0: none)
 
     def __post_init__(self) -> None:
-        if not (self.tau_s > 0.0 and self.rate_cutoff_hz > 0.0):
+        if not (self.tau_s > 0.0 and self.rate_cutoff_hz > 0.0 and self.integral >= 0.0):
             raise ValueError("tau_s and rate_cutoff_hz must be positive")
 
 
@@ -1036,10 +1080,17 @@ class OutputPredictor:
         e_th' = -R e_bg - e_th / tau
         e_bg' = -e_bg / tau,  e_ba' = -e_ba / tau
 
-    integrated per IMU sample with the decay exp(-dt / tau). So a step Delta of the filter
-    reaches the output as Delta (1 - exp(-t / tau)): a first-order ramp, whose largest change
-    over one control step dt_c is Delta dt_c / tau; the output has no lag on the motion
-    itself (the IMU carries it), only on the corrections. The body rates given to the
+    integrated per IMU sample with the decay exp(-dt / tau), plus an integral action on e_p,
+    e_v and e_th: I' = e, e' -= k I, k = integral / tau^2 (0.25: the double root -1 / (2 tau),
+    critically damped). A step Delta of the filter reaches the output as Delta (1 - (1 - t /
+    (2 tau)) exp(-t / (2 tau))), whose largest change over one control step dt_c is Delta
+    dt_c / tau, as with the proportional law alone; it overshoots by Delta / e^2 (13.5 %) at
+    4 tau. What the integral buys: corrections that keep pulling the same way (a bias the
+    filter learns slowly, so every update moves its velocity alike) leave the proportional
+    law's output behind by their rate times tau, for as long as they last (measured in
+    process on motion capture, 30-100 mm/s of velocity for 15 s); with the integral that lag
+    goes to zero. The output has no lag on the motion itself (the IMU carries it), only on
+    the corrections. The body rates given to the
     controller are (gyro - b_g,o) through a first-order low-pass of cutoff f_c (its white
     noise falls by sqrt(alpha / (2 - alpha)), alpha = dt / (dt + 1 / (2 pi f_c)); its lag is
     1 / (2 pi f_c), 16 ms at 10 Hz)."""
@@ -1047,10 +1098,12 @@ class OutputPredictor:
     def __init__(self, s: OutputSettings | None = None) -> None:
         self.s = s or OutputSettings()
         self.e = np.zeros(15)  # dp, dv, dth, db_g, db_a (the filter's error layout)
+        self.i = np.zeros(9)  # integral of e_p, e_v, e_th (m s, m, rad s)
         self._rate: Arr | None = None  # low-passed gyro (rad/s, body), bias not removed
 
     def reset(self) -> None:
         self.e[:] = 0.0
+        self.i[:] = 0.0
         self._rate = None
 
     def correct(self, x_before: Arr, x_after: Arr) -> None:
@@ -1078,6 +1131,10 @@ class OutputPredictor:
         e[DV:DV + 3] = beta * (e[DV:DV + 3] + de_v * dt)
         e[DT:DT + 3] = beta * (e[DT:DT + 3] + de_th * dt)
         e[DBG:DBA + 3] *= beta
+        if self.s.integral > 0.0:
+            k = self.s.integral / (tau * tau)
+            self.i += e[:9] * dt
+            e[:9] -= k * self.i * dt
         alpha = dt / (dt + 1.0 / (2.0 * math.pi * self.s.rate_cutoff_hz))
         g = np.asarray(gyro, dtype=float)
         self._rate = g.copy() if self._rate is None else self._rate + alpha * (g - self._rate)

@@ -178,9 +178,14 @@ class Navigator:
 
     def _count(self, source: str, r: Result, t: float) -> Result:
         if r.accepted and r.reason == "velocity-reset":
-            self.events.append(f"navigation: velocity reset to the {source.upper()}'s after "
-                               f"{self.est.last_reset_gap:.0f} s of dead "
-                               "reckoning (its reports refused by the gate)")
+            gap = self.est.last_reset_gap
+            since = (f"after {gap:.0f} s of dead reckoning" if math.isfinite(gap)
+                     else "before any velocity was fused")
+            self.events.append(f"navigation: velocity reset to the {source.upper()}'s {since} "
+                               "(its reports refused by the gate)")
+        elif r.accepted and r.reason == "position-reset":
+            self.events.append(f"navigation: position reset to the {source.upper()}'s (its "
+                               "fix refused by the gate against the dead-reckoned position)")
         if r.accepted:
             self.fused += 1
             self.last_fused[source] = t
