@@ -64,9 +64,10 @@ def test_motion_capture_odometry_flies_within_three_times_the_ideal_state(
         tmp_path: Path, figure) -> None:
     """NAV_SOURCE 2: the IMU, magnetometer and depth on CAN and motion capture ODOMETRY at 50 Hz
     (1 mm, 2 mrad, 10 ms latency). The estimation error is at most 1 cm RMSE per position axis
-    (measured about 0.6 mm) and the true pose tracks the reference within 3x the RMSE of the
-    same flight on the ideal state (NAV_SOURCE 0, the INS solution): measured 1.18 mm against
-    1.39 mm. Both on the paper's plant (forward Euler, ERRATA 13), whose ideal-state figure
+    (measured 1.4/1.8/3.5 mm x/y/z, the output the controller flies on) and the true pose
+    tracks the reference within 3x the RMSE of the same flight on the ideal state (NAV_SOURCE
+    0, the INS solution): measured 2.11 mm against 1.39 mm (3.95 mm before the output
+    predictor's integral action, 1.18 mm before the output predictor). Both on the paper's plant (forward Euler, ERRATA 13), whose ideal-state figure
     that is: on RK4 the ideal state tracks to 0.03 mm, thirty times below the motion capture's
     own 1 mm noise, which no navigation from that sensor can get within 3x of (measured 1.17
     mm against 0.033 mm)."""
