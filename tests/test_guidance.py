@@ -187,9 +187,28 @@ def test_a_jump_loop_without_nav_items_holds_instead_of_hanging() -> None:
      mi.INVALID_PARAM[0], "time of day"),
     (MissionItem(0, mi.FRAME_LOCAL_NED, mi.NAV_WAYPOINT, 0, 1, math.inf, 0, 0, 0, 0, 0, 1),
      mi.INVALID, "infinite"),
+    (MissionItem(0, mi.FRAME_MISSION, mi.TILT_PERMIT, 0, 1, 2, 0, 0, 0, 0, 0, 0),
+     mi.INVALID_PARAM[0], r"permit 2 is not 0 \(level\) or 1"),
+    (MissionItem(0, mi.FRAME_MISSION, mi.TILT_PERMIT, 0, 1, math.nan, 0, 0, 0, 0, 0, 0),
+     mi.INVALID_PARAM[0], "permit nan"),
+    (MissionItem(0, mi.FRAME_MISSION, mi.TILT_PERMIT, 0, 1, 1, 30, 0, 0, 0, 0, 0),
+     mi.INVALID_PARAM[1], "param2 30 is not used"),
+    (MissionItem(0, mi.FRAME_MISSION, mi.TILT_PERMIT, 0, 1, 0, 0, 0, 0, 0, 0, 2.5),
+     mi.INVALID_PARAM[6], "z 2.5 is not used"),
 ])
 def test_items_the_vehicle_cannot_fly_are_refused_with_the_field(item: MissionItem,
                                                                  result: int, text: str) -> None:
     with pytest.raises(MissionError, match=text) as exc:
         mi.check_item(item)
     assert exc.value.result == result and str(exc.value).startswith("item 0: ")
+
+
+@pytest.mark.parametrize("item", [
+    MissionItem(0, mi.FRAME_MISSION, mi.TILT_PERMIT, 0, 1, 0, 0, 0, 0, 0, 0, 0),
+    MissionItem(0, mi.FRAME_MISSION, mi.TILT_PERMIT, 0, 1, 1, math.nan, math.nan, math.nan, 0,
+                0, math.nan),  # MAVSDK and QGC write unused params as NaN / null
+    MissionItem(0, mi.FRAME_GLOBAL_RELATIVE_ALT_INT, mi.TILT_PERMIT, 0, 1, 1, 0, 0, 0, 0, 0, 0),
+])
+def test_tilt_permit_is_accepted_with_its_unused_fields_empty(item: MissionItem) -> None:
+    mi.check_item(item)
+    assert item.name == "USER_1 (tilt permit)"

@@ -24,7 +24,8 @@ from tests.test_mission_protocol import HELIX, same
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.parametrize("name", ["paper-helix.waypoints", "square.plan", "square.waypoints"])
+@pytest.mark.parametrize("name", ["paper-helix.waypoints", "square.plan", "square.waypoints",
+                                  "level-survey-leg.waypoints"])
 def test_shipped_missions_load_and_pass_the_vehicle_checks(name: str) -> None:
     items = load_mission_file(ROOT / "missions" / name)
     for it in items:
@@ -34,7 +35,8 @@ def test_shipped_missions_load_and_pass_the_vehicle_checks(name: str) -> None:
 
 def test_wpl_and_plan_round_trip_every_field() -> None:
     items = load_mission_file(HELIX) + [
-        mi.MissionItem(5, mi.FRAME_MISSION, mi.DO_JUMP, 0, 1, 2.0, 3.0, 0, 0, 0, 0, 0.0)]
+        mi.MissionItem(5, mi.FRAME_MISSION, mi.DO_JUMP, 0, 1, 2.0, 3.0, 0, 0, 0, 0, 0.0),
+        mi.MissionItem(6, mi.FRAME_MISSION, mi.TILT_PERMIT, 0, 1, 0.0, 0, 0, 0, 0, 0, 0.0)]
     assert same(parse_wpl(format_wpl(items), "x"), items)
     assert same(parse_plan(format_plan(items), "x"), items)
     assert same(parse_wpl(format_wpl(SQUARE), "x"), SQUARE)  # LOCAL_NED: metres x 1e4

@@ -100,6 +100,27 @@ def test_malformed_file_is_a_one_line_error(tmp_path: Path) -> None:
     assert r.returncode == 2 and "cannot read mission file" in r.stderr
 
 
+def test_tilt_permit_upload_and_refusal(stack, tmp_path: Path) -> None:
+    # the per-leg tilt permit (MAV_CMD_USER_1, docs/missions.md) goes up and comes back as
+    # uploaded; a permit other than 0 or 1 is refused by the vehicle (exit 1), naming the field
+    s, gcs = stack(sitl=False)
+    url = ("--url", f"udpout:127.0.0.1:{s.port}", "--quiet")
+    survey = ROOT / "missions" / "level-survey-leg.waypoints"
+    r = run_cli("uuv-mission", *url, "upload", str(survey))
+    assert r.returncode == 0, r.stderr
+    r = run_cli("uuv-mission", *url, "list")
+    assert r.returncode == 0 and r.stdout.count("USER_1 (tilt permit)") == 2, r.stdout
+    bad = tmp_path / "bad.waypoints"
+    bad.write_text(survey.read_text().replace("31010\t1\t", "31010\t2\t"))
+    r = run_cli("uuv-mission", *url, "upload", str(bad))
+    assert r.returncode == 1, r.stderr
+    assert "INVALID_PARAM1" in r.stderr, r.stderr
+    gcs.wait_text("item 3: USER_1 (tilt permit) permit 2 is not 0 (level) or 1")
+    c = client(s.port)
+    assert same(c.download(), load_mission_file(survey))  # the refused upload kept it
+    c.close()
+
+
 def raw_upload_start(gcs: Gcs, count: int) -> object:
     gcs.mav.mission_count_send(1, 1, count, MISSION)
     return gcs.recv(["MISSION_REQUEST_INT", "MISSION_ACK"], 5)

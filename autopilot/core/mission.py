@@ -29,6 +29,10 @@ CONDITION_YAW = 115
 DO_JUMP = 177
 DO_CHANGE_SPEED = 178
 DO_SET_HOME = 179
+# MAV_CMD_USER_1 ("user defined; the ground station does not show the vehicle flying through
+# this item"): param1 1 allows the tilt authority from this item on, 0 keeps the vehicle level
+# (docs/missions.md, "Tilt per leg")
+TILT_PERMIT = 31010
 
 COMMAND_NAMES = {
     NAV_WAYPOINT: "NAV_WAYPOINT", NAV_LOITER_UNLIM: "NAV_LOITER_UNLIM",
@@ -36,6 +40,7 @@ COMMAND_NAMES = {
     NAV_RETURN_TO_LAUNCH: "NAV_RETURN_TO_LAUNCH", NAV_LAND: "NAV_LAND", NAV_DELAY: "NAV_DELAY",
     CONDITION_DELAY: "CONDITION_DELAY", CONDITION_YAW: "CONDITION_YAW", DO_JUMP: "DO_JUMP",
     DO_CHANGE_SPEED: "DO_CHANGE_SPEED", DO_SET_HOME: "DO_SET_HOME",
+    TILT_PERMIT: "USER_1 (tilt permit)",
 }
 # items with a position the vehicle goes to (x, y, z used)
 POSITIONAL = frozenset({NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME})
@@ -172,6 +177,13 @@ def check_item(item: MissionItem) -> None:
     elif cmd == DO_CHANGE_SPEED:
         if not (_set(p[1]) and (p[1] > 0 or p[1] in (-1.0, -2.0))):
             raise bad(1, f"speed {p[1]:g} m/s must be positive (-1: no change, -2: default)")
+    elif cmd == TILT_PERMIT:
+        if p[0] not in (0.0, 1.0):
+            raise bad(0, f"permit {p[0]:g} is not 0 (level) or 1 (tilt allowed)")
+        for k, v in enumerate(p[1:] + (float(item.x), float(item.y), item.z), start=1):
+            if _set(v) and v != 0.0:
+                raise bad(k, f"{'param2 param3 param4 x y z'.split()[k - 1]} {v:g} is not "
+                          "used: 0 or unset")
     elif cmd == DO_JUMP:
         if not (_set(p[0]) and p[0] >= 0 and p[0] == int(p[0])):
             raise bad(0, f"target {p[0]:g} is not an item number")

@@ -24,6 +24,9 @@ Semantics, per item (MAVLink ``MAV_CMD``; angles in degrees on the link):
   (``autopilot/core/current_heading.py``); a later leg with a heading starts from that one.
 * DO_CHANGE_SPEED (param2 m/s, -1 unchanged, -2 back to MIS_SPEED), DO_SET_HOME (param1 1:
   here, else the item's position), DO_JUMP (param1 target, param2 repeats, -1 forever): at once.
+* USER_1 as the tilt permit (``mission.TILT_PERMIT``; param1 1 allowed, 0 level): at once,
+  for the items that follow; a mission starts with the tilt allowed (``tilt_allowed``), and
+  ATT_TILT_ENABLE 0 keeps the vehicle level whatever the mission says.
 """
 
 from __future__ import annotations
@@ -84,6 +87,9 @@ class MissionRunner:
         self.events: list[str] = []
         self.thrust_off = False
         self.speed = settings.speed
+        # the tilt authority (ATT_TILT_ENABLE) may act on the legs that follow: a mission
+        # starts allowed, TILT_PERMIT items change it (the operator's parameter still wins)
+        self.tilt_allowed = True
         self._jumps: dict[int, int] = {}
         self._gen: Generator[Reference, None, None] | None = None
         self._t = 0.0
@@ -109,6 +115,7 @@ class MissionRunner:
         self.state = NOT_STARTED if items else NO_MISSION
         self._gen = None
         self.speed = self.settings.speed
+        self.tilt_allowed = True
 
     def set_current(self, seq: int, reset_jumps: bool = False) -> str | None:
         if not 0 <= seq < len(self.items):
@@ -128,6 +135,7 @@ class MissionRunner:
             return
         if self.state == COMPLETE:
             self.current, self._jumps, self.speed = self.first, {}, self.settings.speed
+            self.tilt_allowed = True
         self._t, self._eta = t, eta
         self.pose = eta.copy()
         self.pose[3:5] = 0.0
@@ -262,6 +270,10 @@ class MissionRunner:
                 self.speed = p2
             elif p2 == -2:
                 self.speed = self.settings.speed
+        elif c == mi.TILT_PERMIT:
+            self.tilt_allowed = p1 == 1
+            self.events.append(f"Mission: tilt {'allowed' if self.tilt_allowed else 'forbidden'}"
+                               " from here")
         elif c == mi.DO_SET_HOME:
             home = (self._eta[:3].copy() if p1 == 1
                     else np.array(mi.local_position(item, self.origin)))

@@ -397,7 +397,8 @@ _DEFS: list[ParamDef] = [
     # --- tilt authority (autopilot/core/tilt_authority.py, docs/tilt-authority.md)
     _p("ATT_TILT_ENABLE", 0, 0, 1, "-", "when the demand exceeds what level flight can deliver, "
        "tilt roll and pitch so the thrusters' wrench meets the force (a camera payload may "
-       "forbid it)", {0: "off (the paper)", 1: "on"}),
+       "forbid it; a mission may forbid it per leg with USER_1 items, docs/missions.md)",
+       {0: "off (the paper)", 1: "on"}),
     _p("ATT_TILT_MAX", 30.0, 0.0, 60.0, "deg", "tilt authority: largest |roll| and |pitch| "
        "commanded"),
     _p("ATT_TILT_PMAX", 25.0, 0.0, 60.0, "deg", "tilt authority: largest |pitch| commanded "

@@ -368,11 +368,13 @@ class Vehicle(HealthChecks, PilotButtons, MotorTestRunner):
 
     def _tilt_allowed(self) -> bool:
         """The tilt authority (ATT_TILT_ENABLE) acts where a position is flown and nobody
-        gives the attitude: POSHOLD, AUTO, GUIDED position targets; not in the pilot's modes,
-        nor after SET_ATTITUDE_TARGET."""
+        gives the attitude: POSHOLD, AUTO legs the mission allows (its TILT_PERMIT items),
+        GUIDED position targets; not in the pilot's modes, nor after SET_ATTITUDE_TARGET."""
         if self.mode == Mode.GUIDED:
             return not self._attitude_given
-        return self.mode in (Mode.POSHOLD, Mode.AUTO)
+        if self.mode == Mode.AUTO:
+            return self.mission.tilt_allowed
+        return self.mode == Mode.POSHOLD
 
     @property
     def hold_target(self) -> Vec:
