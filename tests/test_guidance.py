@@ -212,3 +212,23 @@ def test_items_the_vehicle_cannot_fly_are_refused_with_the_field(item: MissionIt
 def test_tilt_permit_is_accepted_with_its_unused_fields_empty(item: MissionItem) -> None:
     mi.check_item(item)
     assert item.name == "USER_1 (tilt permit)"
+
+
+def test_a_leg_flies_under_the_last_tilt_permit_before_it_also_after_a_jump() -> None:
+    # a level survey leg (item 1) in a loop whose transit (item 3) may tilt: the jump back to
+    # item 1 does not pass the permit 0 at item 0, and the leg is level on both laps
+    items = [do(0, mi.TILT_PERMIT, 0.0), local_wp(1, 1.0, 0.0, 1.0), do(2, mi.TILT_PERMIT, 1.0),
+             local_wp(3, 0.0, 0.0, 1.0), do(4, mi.DO_JUMP, 1.0, 1.0)]
+    flown: list[tuple[int, bool, bool]] = []
+
+    def record(v: Vehicle) -> None:
+        flown.append((v.mission.current, v.mission.tilt_allowed, v._tilt_allowed()))
+
+    v, reached, _ = fly(items, on_step=record)
+    assert [r[0] for r in reached] == [1, 3, 1, 3]
+    by_item = {k: {(a, b) for c, a, b in flown if c == k} for k in (1, 3)}
+    assert by_item == {1: {(False, False)}, 3: {(True, True)}}
+    # the ground station sets the current item to the survey leg: level again
+    assert v.mission.set_current(1) is None
+    ref = v.mission.step(0.0, np.zeros(6))
+    assert ref is not None and v.mission.current == 1 and not v.mission.tilt_allowed

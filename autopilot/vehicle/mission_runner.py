@@ -25,8 +25,10 @@ Semantics, per item (MAVLink ``MAV_CMD``; angles in degrees on the link):
 * DO_CHANGE_SPEED (param2 m/s, -1 unchanged, -2 back to MIS_SPEED), DO_SET_HOME (param1 1:
   here, else the item's position), DO_JUMP (param1 target, param2 repeats, -1 forever): at once.
 * USER_1 as the tilt permit (``mission.TILT_PERMIT``; param1 1 allowed, 0 level): at once,
-  for the items that follow; a mission starts with the tilt allowed (``tilt_allowed``), and
-  ATT_TILT_ENABLE 0 keeps the vehicle level whatever the mission says.
+  for the items that follow it in the mission. An item flies under the last permit before it
+  in the mission's order (none: allowed), also when a DO_JUMP or MISSION_SET_CURRENT gets
+  there without passing the permit: a survey leg written level stays level on every lap
+  (``tilt_allowed``). ATT_TILT_ENABLE 0 keeps the vehicle level whatever the mission says.
 """
 
 from __future__ import annotations
@@ -87,8 +89,9 @@ class MissionRunner:
         self.events: list[str] = []
         self.thrust_off = False
         self.speed = settings.speed
-        # the tilt authority (ATT_TILT_ENABLE) may act on the legs that follow: a mission
-        # starts allowed, TILT_PERMIT items change it (the operator's parameter still wins)
+        # the tilt authority (ATT_TILT_ENABLE) may act on the item flown: the last
+        # TILT_PERMIT before it in the mission says (none: allowed); the operator's
+        # parameter still wins
         self.tilt_allowed = True
         self._jumps: dict[int, int] = {}
         self._gen: Generator[Reference, None, None] | None = None
@@ -166,6 +169,7 @@ class MissionRunner:
         while self.current < len(self.items):
             item = self.items[self.current]
             self.thrust_off = False
+            self.tilt_allowed = self._permit_before(self.current)
             nxt = yield from self._item(item)
             self._instant += 1
             if self._instant > 2 * len(self.items) + 2:
@@ -180,6 +184,13 @@ class MissionRunner:
         self.current = min(self.current, len(self.items) - 1)
         self.state = COMPLETE
         yield from self._hold_forever(self.pose)
+
+    def _permit_before(self, seq: int) -> bool:
+        """The tilt permit item ``seq`` flies under: the last TILT_PERMIT before it."""
+        for it in reversed(self.items[:seq]):
+            if it.command == mi.TILT_PERMIT:
+                return it.param1 == 1
+        return True
 
     @staticmethod
     def _hold_forever(pose: Vec) -> Generator[Reference, None, None]:
