@@ -67,10 +67,10 @@ def test_motion_capture_odometry_flies_within_three_times_the_ideal_state(
     (measured 1.4/1.8/3.5 mm x/y/z, the output the controller flies on) and the true pose
     tracks the reference within 3x the RMSE of the same flight on the ideal state (NAV_SOURCE
     0, the INS solution): measured 2.11 mm against 1.39 mm (3.95 mm before the output
-    predictor's integral action, 1.18 mm before the output predictor). Both on the paper's plant (forward Euler, ERRATA 13), whose ideal-state figure
-    that is: on RK4 the ideal state tracks to 0.03 mm, thirty times below the motion capture's
-    own 1 mm noise, which no navigation from that sensor can get within 3x of (measured 1.17
-    mm against 0.033 mm)."""
+    predictor's integral action, 1.18 mm before the output predictor). Both on the paper's
+    plant (forward Euler, ERRATA 13), whose ideal-state figure that is: on RK4 the ideal
+    state tracks to 0.03 mm, thirty times below the motion capture's own 1 mm noise, which no
+    navigation from that sensor can get within 3x of (measured 1.17 mm against 0.033 mm)."""
     si, ap, _ = fly(tmp_path / "mocap", 60.0, "NAV_SOURCE=2")
     m = estimation_metrics(si, ap)
     assert m is not None

@@ -89,6 +89,7 @@ class EstimatorSettings:
     dvl_offset_body: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m, DVL lever arm FRD
     dvl_max_speed: float = 5.0  # m/s, faster is absurd for this vehicle
     depth_min: float = -2.0  # m, shallower (above the surface) is absurd
+    surface_band: float = 0.5  # m the estimate may rise above the water on surface readings
     depth_max: float = 300.0  # m
     position_max: float = 1.0e5  # m from the origin
     gyro_max: float = 35.0  # rad/s (2000 deg/s, a MEMS full scale)
@@ -895,6 +896,13 @@ class Estimator:
             return bad
         if not (self.s.depth_min <= depth_m <= self.s.depth_max) or not var > 0.0:
             return self._count(Kind.DEPTH, Result(False, "out-of-range"))
+        z = float(self.x[P_ + 2])
+        if (depth_m <= 3.0 * math.sqrt(var) and z >= -self.s.surface_band
+                and z - depth_m <= 3.0 * math.sqrt(var + self.P[DP + 2, DP + 2])):
+            # at the surface the sensor reads the air: "no deeper than this", not how far
+            # above. Fused only when it says the estimate is too deep (beyond 3 sigma of the
+            # innovation) or the estimate has risen more than surface_band above the water
+            return self._count(Kind.DEPTH, Result(False, "at-surface"))
         return self._submit(Kind.DEPTH, t_valid, np.array([float(depth_m)]),
                             np.array([[float(var)]]))
 

@@ -78,7 +78,7 @@ def estimator_settings(p: ParamSet) -> EstimatorSettings:
         init_gyro_bias_sd=max(p["IMU_GYR_BIAS"], 1e-4),
         init_accel_bias_sd=max(p["IMU_ACC_BIAS"], 1e-3),
         mag_declination=math.radians(p["MAG_DEC"]), mag_inclination=math.radians(p["MAG_INC"]),
-        mag_strength=p["MAG_INTENS"])
+        mag_strength=p["MAG_INTENS"], gravity=p["MDL_WEIGHT"] / p["MDL_MASS"])
 
 
 class Navigator:
@@ -188,6 +188,10 @@ class Navigator:
                                "fix refused by the gate against the dead-reckoned position)")
         if r.accepted:
             self.fused += 1
+            self.last_fused[source] = t
+        elif r.reason == "at-surface":
+            # the depth sensor in the air: its reading is a bound the estimate keeps, a
+            # working sensor (SYS_STATUS), not a rejection
             self.last_fused[source] = t
         elif r.reason not in ("gap",):
             self.rejections.add(Rejection(source, r.reason))
