@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from autopilot.core import dynamics as dyn
-from autopilot.core.antsmc import wrap
+from autopilot.core.angles import wrap
 from autopilot.core.jit import njit, njit_inline
 from autopilot.core.model import Vec, VehicleModel
 

@@ -25,6 +25,7 @@ from autopilot.cli_common import (
     raise_on_stop_signals,
     stop_signals_held,
 )
+from autopilot.core.angles import wrap_to_pi
 from autopilot.core.currents import CURRENT_MODEL_NAMES
 from autopilot.core.model import Vec
 from autopilot.core.reference import TRAJECTORIES
@@ -139,7 +140,7 @@ def format_navigation(r: SimResult) -> str:
     dist = float(np.sum(np.hypot(np.diff(r.eta[k, 0]), np.diff(r.eta[k, 1]))))
     speed = r.nu_hat[k, :3] - r.nu[k, :3]
     deg = 180.0 / math.pi
-    psi = (err[:, 5] + math.pi) % (2 * math.pi) - math.pi
+    psi = wrap_to_pi(err[:, 5])
     rows = [
         ("estimator converged, trajectory start", f"{r.t_start:.2f} s"),
         ("horizontal estimation error RMSE", f"{math.sqrt(float(np.mean(horiz ** 2))):.4f} m"),

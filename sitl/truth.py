@@ -15,11 +15,11 @@ default).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.core.angles import wrap_to_pi
 from autopilot.core.model import Vec, rotation_matrix
 
 
@@ -46,7 +46,7 @@ class StepMotion:
         self.t0, self.dt = t0, dt
         self.eta0, self.nu0 = eta0, nu0
         d_eta = eta1 - eta0
-        d_eta[3:] = (d_eta[3:] + math.pi) % (2 * math.pi) - math.pi  # angles across +-pi
+        d_eta[3:] = wrap_to_pi(d_eta[3:])  # angles across +-pi
         self.d_eta = d_eta
         self.d_nu = nu1 - nu0
         self.nu_dot = self.d_nu / dt

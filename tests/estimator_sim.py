@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from autopilot.core.angles import wrap
 from autopilot.core.estimator import (
     Estimator,
     EstimatorSettings,
@@ -32,7 +33,6 @@ from autopilot.core.estimator import (
     quat_exp,
     quat_from_euler,
     quat_mul,
-    wrap,
 )
 from autopilot.core.reference import paper_helix
 

@@ -24,6 +24,7 @@ import math  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from autopilot.core.angles import wrap_to_pi  # noqa: E402
 from autopilot.vehicle.param_registry import ParamSet  # noqa: E402
 from sitl.simulation import simulate_on_sensors  # noqa: E402
 from tests.estimator_sim import Scenario, record, run  # noqa: E402
@@ -93,7 +94,7 @@ def onboard_fractions(seed: int, duration: float = 100.0,
     k = np.arange(int(round((r.t_start + 1.0) / r.dt)), r.t.size, every)
     e = np.empty((k.size, 9))
     e[:, 0:6] = r.eta_filter[k] - r.eta[k]
-    e[:, 3:6] = (e[:, 3:6] + math.pi) % (2 * math.pi) - math.pi
+    e[:, 3:6] = wrap_to_pi(e[:, 3:6])
     e[:, 6:9] = r.nu_filter[k, 0:3] - r.nu[k, 0:3]
     within = np.abs(e) <= 2.0 * r.sd[k]
     fl = np.isfinite(r.eta_d[:, 0])

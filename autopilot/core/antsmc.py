@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from autopilot.core import dynamics as dyn
+from autopilot.core.angles import wrap
 from autopilot.core.jit import njit_inline
 from autopilot.core.model import Vec, VehicleModel
 from autopilot.core.reference import Reference
@@ -55,16 +56,6 @@ def gains_matrix(g: AntsmcGains) -> Arr:
 def sig(x: float, a: float) -> float:
     """sig(x)^a = sign(x) |x|^a."""
     return math.copysign(abs(x) ** a, x) if x != 0.0 else 0.0
-
-
-@njit_inline
-def wrap(a: float) -> float:
-    """a wrapped to (-pi, pi] (ERRATA 15); C fmod is exact."""
-    w = np.fmod(a + math.pi, 2.0 * math.pi)
-    if w < 0.0:
-        w += 2.0 * math.pi
-    w -= math.pi
-    return w + 2.0 * math.pi if w <= -math.pi else w
 
 
 @njit_inline

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.core.angles import wrap
 from autopilot.core.jit import njit
 from autopilot.core.model import Vec
 
@@ -51,16 +52,11 @@ class CurrentHeadingGains:
 
 
 @njit
-def _wrap(a: float) -> float:
-    return math.atan2(math.sin(a), math.cos(a))
-
-
-@njit
 def target(h: Vec, f_min: float) -> float:
     """The heading to turn to: along the filtered force, the nearer of the two ways."""
     if math.hypot(h[FX], h[FY]) < f_min:
         return h[PSI]
-    e = _wrap(math.atan2(h[FY], h[FX]) - h[PSI])
+    e = wrap(math.atan2(h[FY], h[FX]) - h[PSI])
     if e > math.pi / 2:
         e -= math.pi
     elif e < -math.pi / 2:

@@ -33,6 +33,7 @@ from enum import IntEnum
 import numpy as np
 from numpy.typing import NDArray
 
+from autopilot.core.angles import wrap
 from autopilot.core.jit import njit
 
 Arr = NDArray[np.float64]
@@ -481,10 +482,6 @@ def quat_from_euler(phi: float, theta: float, psi: float) -> Arr:
     cy, sy = math.cos(psi / 2), math.sin(psi / 2)
     return np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
                      cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
-
-
-def wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _finite(*arrays: object) -> bool:

@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from autopilot.core import dynamics as dyn
-from autopilot.core.antsmc import wrap
+from autopilot.core.angles import wrap
 from autopilot.core.jit import njit
 from autopilot.core.model import Vec
 

@@ -38,6 +38,7 @@ import numpy as np
 
 from autopilot.core import mission as mi
 from autopilot.core.allocation import thrust_authority
+from autopilot.core.angles import wrap
 from autopilot.core.geodesy import Origin
 from autopilot.core.model import J, Vec, euler_rate_matrix
 from autopilot.core.reference import Reference, ReferenceFn, trajectory
@@ -399,7 +400,7 @@ class Vehicle(HealthChecks, PilotButtons, MotorTestRunner):
             return "only in GUIDED"
         psi = self._target[5] + math.radians(angle_deg) * (-1.0 if direction < 0 else 1.0) \
             if relative else math.radians(angle_deg)
-        psi = math.atan2(math.sin(psi), math.cos(psi))
+        psi = wrap(psi)
         sp = self.setpoint
         keep = self._target[:3] if sp is None or sp.stream else \
             np.where(np.isfinite(sp.pos[:3]), sp.pos[:3], self._target[:3])
@@ -603,7 +604,7 @@ class Vehicle(HealthChecks, PilotButtons, MotorTestRunner):
         att_dot = T @ self._acro_w
         att = att + dt * att_dot
         att[1] = min(max(att[1], -ACRO_PITCH_MAX), ACRO_PITCH_MAX)
-        att[0], att[2] = (math.atan2(math.sin(a), math.cos(a)) for a in (att[0], att[2]))
+        att[0], att[2] = wrap(att[0]), wrap(att[2])
         self._target[3:6] = att
         x, v, a = self._target.copy(), np.zeros(6), np.zeros(6)
         v[3:] = att_dot
