@@ -20,13 +20,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.core import control
+from autopilot.core import currents as cur
 from autopilot.core import dynamics as dyn
 from autopilot.core.allocation import thrust_authority, wrench
 from autopilot.core.antsmc import gains_matrix
 from autopilot.core.currents import CurrentModel
 from autopilot.core.jit import njit, njit_loop
 from autopilot.core.model import Vec
-from autopilot.core.reference import helix, trajectory
+from autopilot.core.reference import helix, hold_pose, trajectory
 from autopilot.vehicle import config
 from autopilot.vehicle.param_registry import ParamSet
 from sitl import metrics as mt
@@ -92,19 +93,15 @@ def _steps(P: Arr, G: Arr, B: Arr, Binv: Arr, V: Arr, w: Arr, eta0: Arr, log: Ar
         if scenario == 0:  # eq. (29) with ERRATA 11
             helix(t, ref)
         else:  # hold the initial pose
-            for i in range(6):
-                ref[0, i], ref[1, i], ref[2, i] = eta0[i], 0.0, 0.0
+            hold_pose(eta0, ref)
         tr = dyn.trig(eta)  # for the control step and the plant: the same state eta
         control.control_step_trig(P, G, B, Binv, X, tr, eta, nu, ref, t, True, override, T, sat,
                                   tau)
         any_sat = X[control.SATURATED] != 0.0
         # current over this step: V_c = U_c + kappa (or kappa, or 0), eqs. (17)-(18)
         code = V[CURRENT]
-        Vc = 0.0 if code == 0.0 else V[KAPPA] if code == 1.0 else U + V[KAPPA]
-        ca, cb, sb, sa = V[DIRECTION], V[DIRECTION + 1], V[DIRECTION + 2], V[DIRECTION + 3]
-        vc[0] = Vc * ca * cb  # (autopilot.core.currents.current_ned)
-        vc[1] = Vc * sb
-        vc[2] = Vc * sa * cb
+        vc[0], vc[1], vc[2] = cur.ned(cur.speed(code, V[KAPPA], U), V[DIRECTION],
+                                      V[DIRECTION + 1], V[DIRECTION + 2], V[DIRECTION + 3])
         if keep:
             for i in range(6):
                 log[L_ETA, k, i], log[L_NU, k, i], log[L_ETA_D, k, i] = eta[i], nu[i], ref[0, i]
@@ -118,7 +115,7 @@ def _steps(P: Arr, G: Arr, B: Arr, Binv: Arr, V: Arr, w: Arr, eta0: Arr, log: Ar
                       dyn.take6(X, control.S), gamma, authority, V[T_SETTLE], V[S_BAND])
         dyn.plant_step(P, integrator, tr, eta, nu, wrench(B, T), vc, dt, eta_next, nu_next)
         if code == 2.0:
-            U = U + dt * (-V[CUR_MU] * U + w[k])  # eq. (16), forward Euler (ERRATA 8)
+            U = cur.gauss_markov_step(U, w[k], V[CUR_MU], dt)  # eq. (16), ERRATA 8
         ok = True
         for i in range(6):
             if not (math.isfinite(eta_next[i]) and math.isfinite(nu_next[i])):

@@ -3,6 +3,11 @@
 First-order Gauss-Markov speed, discretised with forward Euler at the simulation step:
 ``U_c[k+1] = U_c[k] + dt (-mu U_c[k] + w_k)``, ``w_k ~ N(0, sigma^2)``, ``V_c = U_c + kappa``;
 direction fixed by the angles alpha_c, beta_c of eq. (18).
+
+``gauss_markov_step``, ``speed`` and ``ned`` are the equations, compiled scalar functions
+(``autopilot.core.jit``) that the in-process kernel (``sitl.kernel``) inlines and
+``sitl.current_source`` calls; ``current_speed`` and ``current_ned`` are them for the
+parameter dataclass and numpy callers.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ from enum import IntEnum
 
 import numpy as np
 
+from autopilot.core.jit import njit_inline
 from autopilot.core.model import Vec
 
 
@@ -38,26 +44,37 @@ class CurrentParams:
     beta_c: float  # rad, eq. (18)
 
 
+@njit_inline
 def gauss_markov_step(U_c: float, w: float, mu: float, dt: float) -> float:
     """One forward-Euler step of eq. (16): U_c_dot = -mu U_c + w."""
     return U_c + dt * (-mu * U_c + w)
 
 
-def current_speed(params: CurrentParams, U_c: float) -> float:
-    """V_c of eq. (17) for the configured model."""
-    if params.model == CurrentModel.OFF:
+@njit_inline
+def speed(model: float, kappa: float, U_c: float) -> float:
+    """V_c of eq. (17) for the CurrentModel code ``model``: 0 (OFF), kappa (CONSTANT) or
+    U_c + kappa (GAUSS_MARKOV)."""
+    if model == 0.0:
         return 0.0
-    if params.model == CurrentModel.CONSTANT:
-        return params.kappa
-    return U_c + params.kappa
+    if model == 1.0:
+        return kappa
+    return U_c + kappa
+
+
+@njit_inline
+def ned(V_c: float, cos_alpha: float, cos_beta: float, sin_beta: float, sin_alpha: float
+        ) -> tuple[float, float, float]:
+    """Linear part of eq. (18): current velocity in NED (m/s), from the direction's cosines
+    and sines (computed once per run)."""
+    return V_c * cos_alpha * cos_beta, V_c * sin_beta, V_c * sin_alpha * cos_beta
+
+
+def current_speed(params: CurrentParams, U_c: float) -> float:
+    """V_c of eq. (17) for the configured model (``speed``)."""
+    return speed(float(params.model), params.kappa, U_c)
 
 
 def current_ned(V_c: float, alpha_c: float, beta_c: float) -> Vec:
-    """Linear part of eq. (18): current velocity in NED (m/s)."""
-    return np.array(
-        [
-            V_c * math.cos(alpha_c) * math.cos(beta_c),
-            V_c * math.sin(beta_c),
-            V_c * math.sin(alpha_c) * math.cos(beta_c),
-        ]
-    )
+    """Linear part of eq. (18) as an array (``ned``)."""
+    return np.array(ned(V_c, math.cos(alpha_c), math.cos(beta_c), math.sin(beta_c),
+                        math.sin(alpha_c)))

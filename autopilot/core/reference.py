@@ -46,13 +46,22 @@ def paper_helix(t: float) -> Reference:
     return Reference(ref[0], ref[1], ref[2])
 
 
+@njit_inline
+def hold_pose(eta0: Vec, ref: Vec) -> None:
+    """Hold the pose ``eta0`` (station keeping), into ``ref`` (3, 6): eta_d = eta0, eta_dot_d =
+    eta_ddot_d = 0."""
+    for i in range(6):
+        ref[0, i], ref[1, i], ref[2, i] = eta0[i], 0.0, 0.0
+
+
 def hold(eta0: Vec) -> ReferenceFn:
-    """Hold a fixed pose (station keeping)."""
-    pose = np.array(eta0, dtype=float)
-    zero = np.zeros(6)
+    """``hold_pose`` as a ReferenceFn."""
+    m = np.empty((3, 6))
+    hold_pose(np.array(eta0, dtype=float), m)
+    held = Reference(m[0], m[1], m[2])
 
     def ref(t: float) -> Reference:
-        return Reference(pose, zero, zero)
+        return held
 
     return ref
 
