@@ -19,8 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.core import dynamics as dyn
 from autopilot.core.angles import wrap_to_pi
-from autopilot.core.model import Vec, rotation_matrix
+from autopilot.core.model import Vec
 
 
 @dataclass(frozen=True, slots=True)
@@ -55,7 +56,7 @@ class StepMotion:
         a = min(max((t - self.t0) / self.dt, 0.0), 1.0)
         eta = self.eta0 + a * self.d_eta
         return Motion(t, eta, self.nu0 + a * self.d_nu, self.nu_dot,
-                      rotation_matrix(eta[3], eta[4], eta[5]))
+                      dyn.R_matrix(eta))
 
 
 class Schedule:

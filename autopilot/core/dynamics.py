@@ -12,8 +12,10 @@ loops). The matrices are written out:
   ERRATA 2 applied to nu), and C_RB, C_A likewise (ERRATA 7); D(nu) nu elementwise (eq. (8));
 * J^-1 in closed form (R^T, and T^-1 of Fossen 2011 eq. (2.31)) instead of a linear solve.
 
-The readable numpy matrices of ``model.py`` (C_RB, C_A, D, J_dot, ...) are the test oracle of
-these functions (tests/test_model.py, tests/test_numerics.py); no run uses them.
+The readable numpy matrices of ``model.py`` (rotation_matrix, J, euler_rate_matrix, C_RB, C_A,
+D, J_dot, ...) are the test oracle of these functions (tests/test_model.py,
+tests/test_numerics.py); no run uses them. Numpy callers use these functions too (``R_matrix``,
+``eta_dot``, ``euler_rates``, ``J_inv_mul``).
 """
 
 from __future__ import annotations
@@ -89,16 +91,30 @@ def rotation(cf: float, sf: float, ct: float, st: float, cp: float, sp: float
             -st, ct * sf, ct * cf)
 
 
+def R_matrix(eta: Arr) -> Arr:
+    """R(Theta) of eta as a (3, 3) array, for numpy callers (links, vehicle, SITL sensors):
+    ``rotation`` of ``trig(eta)``."""
+    return np.array(rotation(*trig(eta))).reshape(3, 3)
+
+
+@njit_inline
+def euler_rates(tr: Trig, p: float, q: float, r: float) -> tuple[float, float, float]:
+    """T(Theta) w, eq. (5): the Euler angle rates of the body rates w = (p, q, r) (or of any
+    body-frame angular vector); singular at theta = +-pi/2. ``tr`` = trig(eta)."""
+    cf, sf, ct, st = tr[0], tr[1], tr[2], tr[3]
+    tt = st / ct
+    return p + sf * tt * q + cf * tt * r, cf * q - sf * r, (sf * q + cf * r) / ct
+
+
 @njit_inline
 def eta_dot(tr: Trig, nu: Arr) -> tuple[float, float, float, float, float, float]:
     """Kinematics, eq. (1): eta_dot = J(eta) nu, J = blockdiag(R, T) of eqs. (3)-(5)."""
     cf, sf, ct, st, cp, sp = tr
     R = rotation(cf, sf, ct, st, cp, sp)
     u, v, w, p, q, r = nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]
-    tt = st / ct
+    a = euler_rates(tr, p, q, r)
     return (R[0] * u + R[1] * v + R[2] * w, R[3] * u + R[4] * v + R[5] * w,
-            R[6] * u + R[7] * v + R[8] * w,
-            p + sf * tt * q + cf * tt * r, cf * q - sf * r, (sf * q + cf * r) / ct)
+            R[6] * u + R[7] * v + R[8] * w, a[0], a[1], a[2])
 
 
 @njit_inline
@@ -200,8 +216,7 @@ def J_dot_nu_parts(tr: Trig, nu: Arr) -> tuple[float, float, float, float, float
     cf, sf, ct, st, cp, sp = tr
     u, v, w, p, q, r = nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]
     tt = st / ct
-    phd = p + sf * tt * q + cf * tt * r  # phi_dot, theta_dot of eq. (1)
-    thd = cf * q - sf * r
+    phd, thd, _ = euler_rates(tr, p, q, r)  # phi_dot, theta_dot of eq. (1)
     cc = ct * ct
     return (q * w - r * v, r * u - p * w, p * v - q * u,
             (cf * tt * q - sf * tt * r) * phd + (sf / cc * q + cf / cc * r) * thd,
@@ -228,17 +243,15 @@ def inertial_f(m: Arr, tr: Trig, nu: Arr) -> tuple[float, float, float, float, f
     J_dot nu = [R (w x v); T_dot w], T_dot = dT/dphi phi_dot + dT/dtheta theta_dot."""
     cf, sf, ct, st, cp, sp = tr
     R = rotation(cf, sf, ct, st, cp, sp)
-    tt = st / ct
     n = nominal_forces(m, tr, nu)
     acc0, acc1, acc2 = -n[0] / m[MD], -n[1] / m[MD + 1], -n[2] / m[MD + 2]
     acc3, acc4, acc5 = -n[3] / m[MD + 3], -n[4] / m[MD + 4], -n[5] / m[MD + 5]
     wx0, wx1, wx2, jd3, jd4, jd5 = J_dot_nu_parts(tr, nu)
+    a = euler_rates(tr, acc3, acc4, acc5)  # T of the angular acceleration
     return (R[0] * acc0 + R[1] * acc1 + R[2] * acc2 + R[0] * wx0 + R[1] * wx1 + R[2] * wx2,
             R[3] * acc0 + R[4] * acc1 + R[5] * acc2 + R[3] * wx0 + R[4] * wx1 + R[5] * wx2,
             R[6] * acc0 + R[7] * acc1 + R[8] * acc2 + R[6] * wx0 + R[7] * wx1 + R[8] * wx2,
-            acc3 + sf * tt * acc4 + cf * tt * acc5 + jd3,
-            cf * acc4 - sf * acc5 + jd4,
-            (sf * acc4 + cf * acc5) / ct + jd5)
+            a[0] + jd3, a[1] + jd4, a[2] + jd5)
 
 
 @njit_inline

@@ -3,6 +3,14 @@
 Conventions (ERRATA header): NED inertial frame, body x forward / y starboard / z down,
 ``eta = [x, y, z, phi, theta, psi]`` (inertial), ``nu = [u, v, w, p, q, r]`` (body), SI units,
 radians. Everything here is pure: parameters come in as a frozen :class:`VehicleModel`.
+
+Test oracles: the numpy matrices here (``rotation_matrix``, ``euler_rate_matrix``, ``J``,
+``J_inv``, ``J_dot``, and ``VehicleModel``'s ``C_RB``, ``C_A``, ``C``, ``D``, ``g``,
+``inertial_dynamics``, ``disturbance``) are the readable form of the equations, kept for the
+tests to check ``autopilot.core.dynamics`` against (tests/test_model.py, tests/oracle.py). No
+run path calls them: the autopilot, the SITL, ``uuv-sim`` and the links use the compiled
+scalar functions of ``dynamics`` (``R_matrix``, ``eta_dot``, ``euler_rates``, ...). What runs
+from here is ``VehicleModel``'s parameters and ``M``.
 """
 
 from __future__ import annotations

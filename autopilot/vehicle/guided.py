@@ -23,7 +23,8 @@ from enum import Enum
 
 import numpy as np
 
-from autopilot.core.model import Vec, rotation_matrix
+from autopilot.core import dynamics as dyn
+from autopilot.core.model import Vec
 
 LIMIT = 10.0  # m/s, m/s^2, rad/s: beyond this a setpoint is not something to fly
 
@@ -60,7 +61,7 @@ def in_ned(target: GuidedTarget, eta: Vec, max_dist: float) -> tuple[Vec, Vec, V
     """The target as NED (6,) position, velocity and acceleration (roll and pitch level,
     NaN where not given), or the reason it is refused."""
     pos, vel, acc = (np.asarray(a, dtype=float) for a in (target.pos, target.vel, target.acc))
-    R = rotation_matrix(*eta[3:])
+    R = dyn.R_matrix(eta)
     yaw = target.yaw
     if target.frame == Frame.LOCAL_OFFSET:
         pos = pos + eta[:3]

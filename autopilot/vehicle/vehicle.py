@@ -36,11 +36,12 @@ import math
 
 import numpy as np
 
+from autopilot.core import dynamics as dyn
 from autopilot.core import mission as mi
 from autopilot.core.allocation import thrust_authority
 from autopilot.core.angles import wrap
 from autopilot.core.geodesy import Origin
-from autopilot.core.model import J, Vec, euler_rate_matrix
+from autopilot.core.model import Vec
 from autopilot.core.reference import Reference, ReferenceFn, trajectory
 from autopilot.core.reference_model import ReferenceModel
 from autopilot.vehicle import config
@@ -513,7 +514,7 @@ class Vehicle(HealthChecks, PilotButtons, MotorTestRunner):
         eta, nu = s.eta, s.nu
         eta_dot: Vec | None = None
         if self._need_reset or self.mode in PILOT_FORCE_MODES:
-            eta_dot = J(eta) @ nu
+            eta_dot = np.array(dyn.eta_dot(dyn.trig(eta), nu))  # eq. (1)
         if self._need_reset:
             self.refmodel.reset(eta, eta_dot)
             self._target = eta.copy()
@@ -599,17 +600,16 @@ class Vehicle(HealthChecks, PilotButtons, MotorTestRunner):
         cmd = np.array(acro_rates(pilot, self.pilot_settings))
         step = np.clip(cmd - self._acro_w, -self.acro_accel * dt, self.acro_accel * dt)
         self._acro_w = self._acro_w + step
-        att = self._target[3:6]
-        T = euler_rate_matrix(float(att[0]), float(att[1]))
-        att_dot = T @ self._acro_w
-        att = att + dt * att_dot
+        tr = dyn.trig(self._target)  # of the attitude target
+        att_dot = np.array(dyn.euler_rates(tr, *self._acro_w))
+        att = self._target[3:6] + dt * att_dot
         att[1] = min(max(att[1], -ACRO_PITCH_MAX), ACRO_PITCH_MAX)
         att[0], att[2] = wrap(att[0]), wrap(att[2])
         self._target[3:6] = att
         x, v, a = self._target.copy(), np.zeros(6), np.zeros(6)
         v[3:] = att_dot
         if dt > 0:
-            a[3:] = T @ (step / dt)
+            a[3:] = dyn.euler_rates(tr, *(step / dt))
         return Reference(x, v, a)
 
     def _stick_step(self, pilot: PilotInput, eta: Vec, dt: float, horizontal: bool

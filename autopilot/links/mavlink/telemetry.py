@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
+from autopilot.core import dynamics as dyn
 from autopilot.core.attitude import quaternion_from_euler
 from autopilot.core.geodesy import Origin, geodetic_from_ned
-from autopilot.core.model import J, euler_rate_matrix
 from autopilot.links.mavlink.dialect import mavlink as m
 from autopilot.links.mavlink.rc_input import RcInput
 from autopilot.links.mavlink.standard_modes import current_mode
@@ -341,7 +341,7 @@ class Telemetry:
             x, y, z, w = quaternion_from_euler(*eta[3:])
             return [m.MAVLink_attitude_quaternion_message(tb, w, x, y, z, *map(float, nu[3:]),
                                                           [0.0] * 4)]
-        v_ned = J(eta)[:3, :3] @ nu[:3]
+        v_ned = dyn.R_matrix(eta) @ nu[:3]
         if name == "LOCAL_POSITION_NED":
             return [m.MAVLink_local_position_ned_message(tb, *map(float, eta[:3]),
                                                          *map(float, v_ned))]
@@ -375,7 +375,7 @@ class Telemetry:
             if ref is None:
                 return []
             x, y, z, w = quaternion_from_euler(*map(float, ref.eta[3:]))
-            rates = np.linalg.solve(euler_rate_matrix(ref.eta[3], ref.eta[4]), ref.eta_dot[3:])
+            rates = dyn.J_inv_mul(dyn.trig(ref.eta), ref.eta_dot)[3:]  # T^-1 eta_2_dot
             load = float(np.mean(np.abs(st.thrust))) / max(self.thrust_max(), 1e-9)
             return [m.MAVLink_attitude_target_message(tb, 0, [w, x, y, z], *map(float, rates),
                                                       min(load, 1.0))]
