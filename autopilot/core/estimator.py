@@ -569,6 +569,12 @@ class Estimator:
         self._mag_freeze = np.zeros(self.n)
         self._mag_freeze[_MAG_FROZEN] = 1.0
         self.replayed_steps = 0
+        # sd() of the newest state, computed once per filter update: _rev counts the changes
+        # of x and P (initialise, align, predict, each measurement submitted), _sd_rev is the
+        # _rev it was computed at
+        self._rev = 0
+        self._sd_rev = -1
+        self._sd: dict[str, float] = {}
 
     # ------------------------------------------------------------ initialisation
     @property
@@ -600,6 +606,7 @@ class Estimator:
         self._P[0] = np.diag(d)
         self._imu[0] = 0.0
         self._meas.clear()
+        self._rev += 1
 
     def align(self, t: float, accel_mean: Arr, field_mean: Arr | None = None,
               psi: float | None = None, p_ned: Arr | None = None) -> tuple[float, float, float]:
@@ -635,6 +642,7 @@ class Estimator:
         P[DT:DT + 2, DT:DT + 2] = J @ Pbb @ J.T + s.align_tilt_sd ** 2 * np.eye(2)
         P[DT:DT + 2, DBA:DBA + 3] = J @ Pbb
         P[DBA:DBA + 3, DT:DT + 2] = (J @ Pbb).T
+        self._rev += 1
         return phi, theta, psi
 
     # ------------------------------------------------------------ ring buffer
@@ -680,6 +688,7 @@ class Estimator:
                       t - float(self._T[i]), self._c, self.n, self._X[j], self._P[j])
             self._T[j] = t
             self._k = k
+            self._rev += 1
             self._meas.pop(k - self.N + 1, None)
         if not r.accepted or r.reason == "gap":
             self.counters.add(Kind.IMU, Result(False, r.reason))
@@ -717,6 +726,7 @@ class Estimator:
         k = where
         meas = _Meas(kind, t_valid, z, Rm)
         j = self._slot(k)
+        self._rev += 1  # x and P of slot j (and, replayed, the newer ones) may change
         r = self._fuse(meas, self._X[j], self._P[j], self._imu[j, :3], gate=True)
         if r.reason == "gated" and kind == Kind.DVL and self._velocity_reset_due(t_valid, z):
             meas.reset = True
@@ -965,7 +975,14 @@ class Estimator:
     def sd(self) -> dict[str, float]:
         """Standard deviations of the log columns: sd_x, sd_y, sd_z (NED), sd_phi, sd_theta,
         sd_psi (zyx Euler, through T(Theta) R^T), sd_u, sd_v, sd_w (body: the Jacobian of
-        R^T v over dv and dtheta, [R^T, R^T [v]x])."""
+        R^T v over dv and dtheta, [R^T, R^T [v]x]). Computed once per filter update (a status
+        snapshot asks several times)."""
+        if self._sd_rev != self._rev:
+            self._sd = self._sd_of_state()
+            self._sd_rev = self._rev
+        return dict(self._sd)
+
+    def _sd_of_state(self) -> dict[str, float]:
         P = self.P
         R = self.rotation()
         Je = _euler_jacobian(R)
