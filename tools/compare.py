@@ -11,13 +11,13 @@ import os
 import sys
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
-from pathlib import Path
 
 from autopilot.cli_common import ArgumentParser
 from autopilot.vehicle import config
 from autopilot.vehicle.param_registry import ParamSet
 from sitl.metrics import RunMetrics, compute_metrics
 from sitl.simulation import CONTROLLERS, simulate
+from tools.study import emit
 
 Case = tuple[str, str, int]  # controller, currents, seed
 
@@ -62,11 +62,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     cases += [(c, "paper", s) for s in args.seeds for c in CONTROLLERS]
     with ProcessPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
         metrics = list(pool.map(run_case, cases, [args.duration] * len(cases)))
-    text = table(cases, metrics)
-    print(text)
-    if args.markdown:
-        Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.markdown).write_text(text + "\n")
+    emit(table(cases, metrics), args.markdown)
     return 0
 
 

@@ -19,7 +19,6 @@ import sys
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -30,6 +29,7 @@ from autopilot.vehicle.param_registry import ParamSet
 from sitl.metrics import T_SETTLE, compute_metrics
 from sitl.physical_limit import infeasible_at_every_heading, infeasible_steps
 from sitl.simulation import simulate
+from tools.study import emit, parse_seeds, run_grid
 
 # = params/saturation-aware.parm
 IMPROVED = {"ASMC_ADAPT": 1.0, "ASMC_LEAK": 0.02, "ASMC_DOB_W": 16.0, "THR_ALLOC": 2.0}
@@ -118,13 +118,6 @@ def tables(seeds: Sequence[int], off: dict[str, SeedResult],
     return "\n".join(lines)
 
 
-def parse_seeds(text: str) -> list[int]:
-    if "-" in text:
-        a, b = text.split("-", 1)
-        return list(range(int(a), int(b) + 1))
-    return [int(x) for x in text.split(",")]
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     ap = ArgumentParser(prog="python -m tools.saturation_study", description=__doc__)
     ap.add_argument("--seeds", default="1-20", help="A-B or a,b,c (default 1-20)")
@@ -134,19 +127,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         seeds = parse_seeds(args.seeds)
     except ValueError:
         ap.error(f"--seeds {args.seeds!r}: expected A-B or a,b,c")
-    jobs = [(v, 0, 0) for v in VARIANTS] + [(v, 2, s) for v in VARIANTS for s in seeds]
     with ProcessPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-        results = list(pool.map(run, *zip(*jobs, strict=True)))
-    off = {v: r for (v, c, _), r in zip(jobs, results, strict=True) if c == 0}
-    paper: dict[str, list[SeedResult]] = {v: [] for v in VARIANTS}
-    for (v, c, _), r in zip(jobs, results, strict=True):
-        if c == 2:
-            paper[v].append(r)
-    text = tables(seeds, off, paper)
-    print(text)
-    if args.markdown:
-        Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.markdown).write_text(text + "\n")
+        off, paper = run_grid(pool, run, list(VARIANTS), seeds)
+    emit(tables(seeds, off, paper), args.markdown)
     return 0
 
 

@@ -31,7 +31,7 @@ from autopilot.vehicle.param_registry import ParamSet
 from sitl.metrics import T_SETTLE, compute_metrics
 from sitl.physical_limit import infeasible_at_every_tilt, infeasible_steps
 from sitl.simulation import simulate
-from tools.saturation_study import parse_seeds
+from tools.study import emit, parse_seeds, run_grid
 
 ROOT = Path(__file__).resolve().parents[1]
 SATURATION_AWARE = {"ASMC_ADAPT": 1.0, "ASMC_LEAK": 0.02, "ASMC_DOB_W": 16.0, "THR_ALLOC": 2.0}
@@ -135,20 +135,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         seeds = parse_seeds(args.seeds)
     except ValueError:
         ap.error(f"--seeds {args.seeds!r}: expected A-B or a,b,c")
-    jobs = [(v, 0, 0) for v in VARIANTS] + [(v, 2, s) for v in VARIANTS for s in seeds]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        results = list(pool.map(run, *zip(*jobs, strict=True)))
+        off, res = run_grid(pool, run, VARIANTS, seeds)
         lim = list(pool.map(limits, seeds))
-    off = {v: r for (v, c, _), r in zip(jobs, results, strict=True) if c == 0}
-    res: dict[str, list[SeedResult]] = {v: [] for v in VARIANTS}
-    for (v, c, _), r in zip(jobs, results, strict=True):
-        if c == 2:
-            res[v].append(r)
-    text = tables(seeds, off, res, lim)
-    print(text)
-    if args.markdown:
-        Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.markdown).write_text(text + "\n")
+    emit(tables(seeds, off, res, lim), args.markdown)
     return 0
 
 
