@@ -13,7 +13,9 @@ import math
 import socket
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+
+import pytest
 
 from autopilot.links.dvl_a50 import DvlA50Client
 from autopilot.vehicle.nav_health import OVER_S, NavMonitor
@@ -174,7 +176,35 @@ def dive_to_poshold(gcs) -> None:  # type: ignore[no-untyped-def]
         time.sleep(0.2)
 
 
-def test_the_estimator_failsafe_fires_without_velocity_aiding_and_clears(stack) -> None:
+@pytest.fixture
+def in_poshold(stack) -> Iterator[Callable[..., tuple]]:  # type: ignore[no-untyped-def]
+    """``start(*settings)``: the autopilot on the onboard estimator (NAV_SOURCE 1) with
+    ``settings`` and PILOT_SPEED_DN 0.5, its DVL behind a ``Relay``, the SITL in real time (200
+    IMU samples a second to decode and fuse); aligned, then ``dive_to_poshold``. Returns (gcs,
+    relay); the relay is closed after the test."""
+    relays: list[Relay] = []
+
+    def start(*settings: str) -> tuple:
+        s, gcs = stack(sitl=False)
+        assert s.ap is not None
+        dvl_port = free_tcp_port()
+        relay = Relay(dvl_port)
+        relays.append(relay)
+        nav = ("--set", "NAV_SOURCE=1", "--set", f"DVL_PORT={dvl_port}", "--dvl-epoch", "0")
+        s.ap.stop()
+        s.start_autopilot(*nav, *settings, "--set", "PILOT_SPEED_DN=0.5",
+                          "--dvl", f"127.0.0.1:{relay.port}")
+        s.start_sitl(1.0, *nav)
+        s.ap.wait_for("onboard estimator aligned", 30.0)
+        dive_to_poshold(gcs)
+        return gcs, relay
+
+    yield start
+    for relay in relays:
+        relay.close()
+
+
+def test_the_estimator_failsafe_fires_without_velocity_aiding_and_clears(in_poshold) -> None:
     """NAV_SOURCE 1, POSHOLD at 2 m; the DVL's link goes quiet with its TCP connection up.
     With FS_NAV_VEL_TMO 3 s and FS_NAV_ACTION 3 (hold): after 3 s of the vehicle's time
     without a DVL velocity, the failsafe is said (STATUSTEXT, critical), POSHOLD cannot be had
@@ -182,49 +212,36 @@ def test_the_estimator_failsafe_fires_without_velocity_aiding_and_clears(stack) 
     const-pos mode and SYS_STATUS the DVL (VISION_POSITION) present but unhealthy. The relay
     then drops the connection: the link is said lost and connected again, the DVL's reports
     are fused, and the failsafe clears."""
-    s, gcs = stack(sitl=False)
-    assert s.ap is not None
-    dvl_port = free_tcp_port()
-    relay = Relay(dvl_port)
-    nav = ("--set", "NAV_SOURCE=1", "--set", f"DVL_PORT={dvl_port}", "--dvl-epoch", "0")
-    try:
-        s.ap.stop()
-        s.start_autopilot(*nav, "--set", "FS_NAV_VEL_TMO=3", "--set", "FS_NAV_ACTION=3",
-                          "--set", "PILOT_SPEED_DN=0.5", "--dvl", f"127.0.0.1:{relay.port}")
-        s.start_sitl(1.0, *nav)  # real time: 200 IMU samples a second to decode and fuse
-        s.ap.wait_for("onboard estimator aligned", 30.0)
-        dive_to_poshold(gcs)
-        est = gcs.recv("ESTIMATOR_STATUS", 10.0)
-        assert est.flags & ml.ESTIMATOR_VELOCITY_HORIZ and 0.0 < est.pos_horiz_accuracy < 1.0
-        st = gcs.recv("SYS_STATUS", 5.0)
-        vision = ml.MAV_SYS_STATUS_SENSOR_VISION_POSITION
-        assert st.onboard_control_sensors_present & vision
-        assert st.onboard_control_sensors_health & vision
+    gcs, relay = in_poshold("--set", "FS_NAV_VEL_TMO=3", "--set", "FS_NAV_ACTION=3")
+    est = gcs.recv("ESTIMATOR_STATUS", 10.0)
+    assert est.flags & ml.ESTIMATOR_VELOCITY_HORIZ and 0.0 < est.pos_horiz_accuracy < 1.0
+    st = gcs.recv("SYS_STATUS", 5.0)
+    vision = ml.MAV_SYS_STATUS_SENSOR_VISION_POSITION
+    assert st.onboard_control_sensors_present & vision
+    assert st.onboard_control_sensors_health & vision
 
-        relay.passing = False  # the DVL goes quiet, the connection stays up
-        gcs.wait_text("velocity aiding lost: no DVL velocity for 2 s, dead reckoning", 10.0)
-        gcs.wait_text("Failsafe estimator: no velocity aiding for 3 s: holding position", 20.0)
-        gcs.wait_text("POSHOLD impossible (POSHOLD needs velocity aiding (no DVL velocity)): "
-                      "holding depth in ALT_HOLD", 5.0)
-        hb = gcs.recv("HEARTBEAT", 5.0, cond=lambda m: m.custom_mode == 2)
-        assert hb.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED  # still armed, holding depth
-        rep = gcs.recv("EKF_STATUS_REPORT", 5.0,
-                       cond=lambda m: m.flags & ml.EKF_CONST_POS_MODE)
-        assert not rep.flags & ml.EKF_VELOCITY_HORIZ
-        st = gcs.recv("SYS_STATUS", 5.0, cond=lambda m: not m.onboard_control_sensors_health
-                      & vision)
-        assert st.onboard_control_sensors_present & vision
-        assert st.onboard_control_sensors_health & ml.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    relay.passing = False  # the DVL goes quiet, the connection stays up
+    gcs.wait_text("velocity aiding lost: no DVL velocity for 2 s, dead reckoning", 10.0)
+    gcs.wait_text("Failsafe estimator: no velocity aiding for 3 s: holding position", 20.0)
+    gcs.wait_text("POSHOLD impossible (POSHOLD needs velocity aiding (no DVL velocity)): "
+                  "holding depth in ALT_HOLD", 5.0)
+    hb = gcs.recv("HEARTBEAT", 5.0, cond=lambda m: m.custom_mode == 2)
+    assert hb.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED  # still armed, holding depth
+    rep = gcs.recv("EKF_STATUS_REPORT", 5.0,
+                   cond=lambda m: m.flags & ml.EKF_CONST_POS_MODE)
+    assert not rep.flags & ml.EKF_VELOCITY_HORIZ
+    st = gcs.recv("SYS_STATUS", 5.0, cond=lambda m: not m.onboard_control_sensors_health
+                  & vision)
+    assert st.onboard_control_sensors_present & vision
+    assert st.onboard_control_sensors_health & ml.MAV_SYS_STATUS_SENSOR_3D_GYRO
 
-        relay.passing = True
-        relay.drop()  # and the connection goes: the client connects again
-        gcs.wait_text("DVL link lost (DVL closed the connection): reconnecting", 10.0)
-        gcs.wait_text("DVL connected at 127.0.0.1", 10.0)
-        gcs.wait_text("velocity aiding back (DVL)", 10.0)
-        gcs.wait_text("Failsafe estimator cleared", 10.0)
-        gcs.recv("EKF_STATUS_REPORT", 10.0, cond=lambda m: m.flags & ml.EKF_VELOCITY_HORIZ)
-    finally:
-        relay.close()
+    relay.passing = True
+    relay.drop()  # and the connection goes: the client connects again
+    gcs.wait_text("DVL link lost (DVL closed the connection): reconnecting", 10.0)
+    gcs.wait_text("DVL connected at 127.0.0.1", 10.0)
+    gcs.wait_text("velocity aiding back (DVL)", 10.0)
+    gcs.wait_text("Failsafe estimator cleared", 10.0)
+    gcs.recv("EKF_STATUS_REPORT", 10.0, cond=lambda m: m.flags & ml.EKF_VELOCITY_HORIZ)
 
 
 def no_bottom_lock(line: bytes) -> bytes:
@@ -242,45 +259,32 @@ def no_bottom_lock(line: bytes) -> bytes:
     return json.dumps(r).encode()
 
 
-def test_twenty_seconds_without_bottom_lock_dead_reckon_and_recover(stack) -> None:
+def test_twenty_seconds_without_bottom_lock_dead_reckon_and_recover(in_poshold) -> None:
     """POSHOLD at 2 m; for 20 s the DVL reports no bottom lock (its reports rewritten on the
     way, as the A50 sends them without lock). Dead reckoning goes on: no failsafe (within the
     default FS_NAV_VEL_TMO 30 s), the vehicle stays armed in POSHOLD, the loss is said and
     EKF_STATUS_REPORT shows const-pos mode, and the horizontal position accuracy of
     ESTIMATOR_STATUS grows (unaided, the position covariance grows with time). Once lock is
     back, velocity aiding returns within 5 s and is said."""
-    s, gcs = stack(sitl=False)
-    assert s.ap is not None
-    dvl_port = free_tcp_port()
-    relay = Relay(dvl_port)
-    nav = ("--set", "NAV_SOURCE=1", "--set", f"DVL_PORT={dvl_port}", "--dvl-epoch", "0")
-    try:
-        s.ap.stop()
-        s.start_autopilot(*nav, "--set", "PILOT_SPEED_DN=0.5",
-                          "--dvl", f"127.0.0.1:{relay.port}")
-        s.start_sitl(1.0, *nav)
-        s.ap.wait_for("onboard estimator aligned", 30.0)
-        dive_to_poshold(gcs)
-        before = gcs.recv("ESTIMATOR_STATUS", 5.0).pos_horiz_accuracy
-        relay.edit = no_bottom_lock
-        gcs.wait_text("velocity aiding lost: no DVL velocity for 2 s, dead reckoning", 10.0)
-        lost = time.monotonic()
-        rep = gcs.recv("EKF_STATUS_REPORT", 5.0,
-                       cond=lambda m: m.flags & ml.EKF_CONST_POS_MODE)
-        assert not rep.flags & ml.EKF_VELOCITY_HORIZ
-        while time.monotonic() < lost + 18.0:
-            hb = gcs.recv("HEARTBEAT", 5.0)
-            assert hb.custom_mode == 16 and hb.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED
-        during = gcs.recv("ESTIMATOR_STATUS", 5.0).pos_horiz_accuracy
-        assert during > before, (before, during)
-        relay.edit = None  # lock back
-        back = time.monotonic()
-        gcs.wait_text("velocity aiding back (DVL)", 10.0)
-        # after 20 s the dead-reckoned velocity may be beyond the gate: reset to the DVL's
-        # (the estimator's velocity reset), said, or fused as it is
-        rep = gcs.recv("EKF_STATUS_REPORT", 5.0)
-        assert rep.flags & ml.EKF_VELOCITY_HORIZ, ("\n".join(gcs.texts), rep)
-        assert time.monotonic() - back <= 5.0
-        assert not any(t.startswith("Failsafe") for t in gcs.texts), "\n".join(gcs.texts)
-    finally:
-        relay.close()
+    gcs, relay = in_poshold()
+    before = gcs.recv("ESTIMATOR_STATUS", 5.0).pos_horiz_accuracy
+    relay.edit = no_bottom_lock
+    gcs.wait_text("velocity aiding lost: no DVL velocity for 2 s, dead reckoning", 10.0)
+    lost = time.monotonic()
+    rep = gcs.recv("EKF_STATUS_REPORT", 5.0,
+                   cond=lambda m: m.flags & ml.EKF_CONST_POS_MODE)
+    assert not rep.flags & ml.EKF_VELOCITY_HORIZ
+    while time.monotonic() < lost + 18.0:
+        hb = gcs.recv("HEARTBEAT", 5.0)
+        assert hb.custom_mode == 16 and hb.base_mode & ml.MAV_MODE_FLAG_SAFETY_ARMED
+    during = gcs.recv("ESTIMATOR_STATUS", 5.0).pos_horiz_accuracy
+    assert during > before, (before, during)
+    relay.edit = None  # lock back
+    back = time.monotonic()
+    gcs.wait_text("velocity aiding back (DVL)", 10.0)
+    # after 20 s the dead-reckoned velocity may be beyond the gate: reset to the DVL's
+    # (the estimator's velocity reset), said, or fused as it is
+    rep = gcs.recv("EKF_STATUS_REPORT", 5.0)
+    assert rep.flags & ml.EKF_VELOCITY_HORIZ, ("\n".join(gcs.texts), rep)
+    assert time.monotonic() - back <= 5.0
+    assert not any(t.startswith("Failsafe") for t in gcs.texts), "\n".join(gcs.texts)
