@@ -15,12 +15,13 @@ default).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.core.model import Vec, rotation_matrix
+from autopilot.core import dynamics as dyn
+from autopilot.core.angles import wrap_to_pi
+from autopilot.core.model import Vec
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,7 +47,7 @@ class StepMotion:
         self.t0, self.dt = t0, dt
         self.eta0, self.nu0 = eta0, nu0
         d_eta = eta1 - eta0
-        d_eta[3:] = (d_eta[3:] + math.pi) % (2 * math.pi) - math.pi  # angles across +-pi
+        d_eta[3:] = wrap_to_pi(d_eta[3:])  # angles across +-pi
         self.d_eta = d_eta
         self.d_nu = nu1 - nu0
         self.nu_dot = self.d_nu / dt
@@ -55,7 +56,7 @@ class StepMotion:
         a = min(max((t - self.t0) / self.dt, 0.0), 1.0)
         eta = self.eta0 + a * self.d_eta
         return Motion(t, eta, self.nu0 + a * self.d_nu, self.nu_dot,
-                      rotation_matrix(eta[3], eta[4], eta[5]))
+                      dyn.R_matrix(eta))
 
 
 class Schedule:
