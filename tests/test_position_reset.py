@@ -10,8 +10,7 @@ As EKF3 resets its position to a position source when that aiding starts, the fi
 position source that the gate refuses replaces the prior (ODOMETRY's velocity as well, which
 it measures too); later, after ``pos_reset_after`` without a fix fused, two refused fixes in a
 row whose innovations agree reset it. One outlier while aided, or two that disagree, reset
-nothing. And the depth sensor's readings at the surface, a bound and not a depth (the last
-test)."""
+nothing. And the depth sensor's readings at the surface (the last test)."""
 
 from __future__ import annotations
 
@@ -106,31 +105,33 @@ def test_after_a_long_gap_two_agreeing_refused_fixes_reset_one_alone_does_not() 
     assert np.allclose(est.position_ned(), moved + np.array([0.0, 1.1, 0.0]), atol=1e-3)
 
 
-def test_surface_readings_bound_the_depth_they_do_not_measure_it() -> None:
-    """At the surface the pressure sensor reads the air, depth 0 (+ noise), whatever the
-    vehicle's height above the water. In process on the paper's helix the vehicle rises
-    0.03-0.24 m out of the water at the start (the plant models no surface): fused as
-    depths, those readings pinned the estimate at 0 while the IMU said it was rising, the
-    vertical velocity went 0.1 m/s wrong within 0.3 s, and every later depth sample was
-    gated (1,460 of 1,500 at EKF_ACC_NSE 0.002, diverging; the large default process noise
-    hid it). A reading within 3 of its sigmas of the surface is a bound: it is fused only
-    when the estimate is deeper than it by more than 3 sigma of the innovation, or has risen
-    more than surface_band (0.5 m) above the water (then it goes to the innovation gate as
-    any depth); otherwise it is counted "at-surface"."""
+def test_surface_readings_are_depths_known_to_a_tenth_of_a_metre() -> None:
+    """At the surface the pressure sensor may read the air, depth 0 (+ noise), whatever the
+    port's height above the water. In process on the paper's helix the vehicle rises
+    0.03-0.24 m out of the water at the start (the plant models no surface): fused as depths
+    of 2 mm sd, those readings pinned the estimate at 0 while the IMU said it was rising, the
+    vertical velocity went 0.1 m/s wrong within 0.3 s, and every later depth sample was gated
+    (1,460 of 1,500 at EKF_ACC_NSE 0.002, diverging; the large default process noise hid it).
+    A reading within 3 of its sigmas of the surface is now a depth known to surface_sd (0.1 m,
+    the height the port may stand out of the water): an estimate 10 cm above the water moves
+    by the gain P / (P + 0.01) times 10 cm, P = (1 cm)^2 here: about 1 mm, not the 9.6 cm of a
+    2 mm reading; it still bounds the depth's sd (a vehicle at the surface can arm). If the
+    reading says the estimate is too deep beyond 3 sigma of the innovation, it is a depth as
+    any other (here gated: 0.3 m against 1 cm)."""
     sd = 0.002
     est = Estimator(EstimatorSettings(), RATE)
     est.initialise(0.0, np.array([0.0, 0.0, -0.1]), np.zeros(3), LEVEL)  # 10 cm above
     at_rest(0.1, est)
     r = est.update_depth(est.t, 0.001, sd ** 2)
-    assert r.reason == "at-surface" and not r.accepted
-    assert est.position_ned()[2] == pytest.approx(-0.1, abs=1e-6)  # not pulled to 0
+    assert r.accepted
+    assert est.position_ned()[2] == pytest.approx(-0.1 + 0.101 / 101, abs=3e-4)
     deep = Estimator(EstimatorSettings(), RATE)  # the estimate 0.3 m deep: the reading says no
     deep.initialise(0.0, np.array([0.0, 0.0, 0.3]), np.zeros(3), LEVEL)
     at_rest(0.1, deep)
-    assert deep.update_depth(deep.t, 0.001, sd ** 2).reason != "at-surface"  # to the gate
-    high = Estimator(EstimatorSettings(), RATE)  # 0.6 m above the water: not believed
-    high.initialise(0.0, np.array([0.0, 0.0, -0.6]), np.zeros(3), LEVEL)
-    at_rest(0.1, high)
-    assert high.update_depth(high.t, 0.001, sd ** 2).reason != "at-surface"
-    # a reading below the surface band (0.5 m, 250 sigma) is a depth as always
-    assert est.update_depth(est.t, 0.5, sd ** 2).reason in ("fused", "gated")
+    assert deep.update_depth(deep.t, 0.001, sd ** 2).reason == "gated"
+    floating = Estimator(EstimatorSettings(), RATE)  # at the surface for 60 s: sd bounded
+    floating.initialise(0.0, np.zeros(3), np.zeros(3), LEVEL)
+    for _ in range(60 * 25):
+        at_rest(0.04, floating)
+        assert floating.update_depth(floating.t, 0.0, sd ** 2).accepted
+    assert floating.sd()["sd_z"] < 0.05

@@ -90,7 +90,7 @@ class EstimatorSettings:
     dvl_offset_body: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m, DVL lever arm FRD
     dvl_max_speed: float = 5.0  # m/s, faster is absurd for this vehicle
     depth_min: float = -2.0  # m, shallower (above the surface) is absurd
-    surface_band: float = 0.5  # m the estimate may rise above the water on surface readings
+    surface_sd: float = 0.1  # m, a depth reading at the surface as a measurement (see above)
     depth_max: float = 300.0  # m
     position_max: float = 1.0e5  # m from the origin
     gyro_max: float = 35.0  # rad/s (2000 deg/s, a MEMS full scale)
@@ -904,12 +904,13 @@ class Estimator:
         if not (self.s.depth_min <= depth_m <= self.s.depth_max) or not var > 0.0:
             return self._count(Kind.DEPTH, Result(False, "out-of-range"))
         z = float(self.x[P_ + 2])
-        if (depth_m <= 3.0 * math.sqrt(var) and z >= -self.s.surface_band
+        if (depth_m <= 3.0 * math.sqrt(var)
                 and z - depth_m <= 3.0 * math.sqrt(var + self.P[DP + 2, DP + 2])):
-            # at the surface the sensor reads the air: "no deeper than this", not how far
-            # above. Fused only when it says the estimate is too deep (beyond 3 sigma of the
-            # innovation) or the estimate has risen more than surface_band above the water
-            return self._count(Kind.DEPTH, Result(False, "at-surface"))
+            # at the surface the sensor may read the air: "no deeper than this", not how far
+            # above. Fused as a depth known to surface_sd (the height the port may stand out
+            # of the water), unless it says the estimate is too deep beyond 3 sigma of the
+            # innovation (then it is a depth as any other)
+            var = max(var, self.s.surface_sd ** 2)
         return self._submit(Kind.DEPTH, t_valid, np.array([float(depth_m)]),
                             np.array([[float(var)]]))
 

@@ -189,10 +189,6 @@ class Navigator:
         if r.accepted:
             self.fused += 1
             self.last_fused[source] = t
-        elif r.reason == "at-surface":
-            # the depth sensor in the air: its reading is a bound the estimate keeps, a
-            # working sensor (SYS_STATUS), not a rejection
-            self.last_fused[source] = t
         elif r.reason not in ("gap",):
             self.rejections.add(Rejection(source, r.reason))
         return r
