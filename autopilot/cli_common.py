@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import os
 import signal
 import sys
 from collections.abc import Callable, Iterator
@@ -201,6 +202,25 @@ def stop_during_start_up(prog: str) -> Callable[[Callable[P, int]], Callable[P, 
         return run
 
     return wrap
+
+
+def stdout_may_close(main: Callable[P, int]) -> Callable[P, int]:
+    """Decorator of a tool's ``main`` whose output may be piped into a reader that stops
+    early (``uuv-sim | head``): the closed pipe ends the tool quietly with the exit code of
+    SIGPIPE, 141, as a Unix tool ends, instead of a BrokenPipeError traceback. (Not for the
+    daemons: their sockets must report a closed peer, never end the process.)"""
+    @functools.wraps(main)
+    def run(*args: P.args, **kwargs: P.kwargs) -> int:
+        try:
+            code = main(*args, **kwargs)
+            sys.stdout.flush()
+            return code
+        except BrokenPipeError:
+            # what is still buffered for the closed pipe would fail again at exit
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 128 + signal.SIGPIPE
+
+    return run
 
 
 def open_can(prog: str, args: argparse.Namespace) -> tuple[Any, list[Any]]:

@@ -25,6 +25,7 @@ from autopilot.cli_common import (
     fail,
     params_from_args,
     raise_on_stop_signals,
+    stdout_may_close,
     stop_signals_held,
 )
 from autopilot.core.angles import wrap_to_pi
@@ -161,6 +162,7 @@ def format_navigation(r: SimResult, source: int) -> str:
     return "\n".join([title, "-" * len(title)] + [f"{a:<{width}}  {b}" for a, b in rows])
 
 
+@stdout_may_close
 def main(argv: Sequence[str] | None = None) -> int:
     raise_on_stop_signals()  # SIGINT/SIGTERM: a one-line report and 130/143, no traceback
     try:

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import math
+import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from autopilot.links.csv_log import COLUMNS, HEADER, read_csv
-from tests.conftest import run_cli
+from tests.conftest import BIN, run_cli
 
 CONTRACT = ("t,x,y,z,phi,theta,psi,u,v,w,p,q,r,x_d,y_d,z_d,phi_d,theta_d,psi_d,T1,T2,T3,T4,T5,T6,"
             "K1_x,K1_y,K1_z,K1_phi,K1_theta,K1_psi,s_x,s_y,s_z,s_phi,s_theta,s_psi,vc_n,vc_e,vc_d")
@@ -119,6 +120,19 @@ def test_sim_bad_input_is_one_line_exit_2(args: list[str], message: str) -> None
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
     assert proc.stderr.startswith("uuv-sim: error: ") and message in proc.stderr
+
+
+def test_sim_into_a_reader_that_stops_early_ends_quietly() -> None:
+    """``uuv-sim | head -1`` where head has gone before uuv-sim writes: the pipe is closed
+    here at once, while uuv-sim is still starting (its imports alone take longer than that),
+    so its first write finds no reader. It ends as a Unix tool ends on SIGPIPE, exit code
+    128 + 13 = 141, with nothing on stderr (it printed a BrokenPipeError traceback)."""
+    proc = subprocess.Popen([str(BIN / "uuv-sim"), "--duration", "5"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()
+    assert proc.wait(timeout=120) == 141
+    assert proc.stderr.read() == ""
 
 
 def test_sim_bad_parm_file_names_file_line_parameter(tmp_path: Path) -> None:

@@ -24,7 +24,7 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from autopilot.cli_common import ArgumentParser
+from autopilot.cli_common import ArgumentParser, stdout_may_close
 from autopilot.vehicle.param_registry import ParamSet
 from sitl.batch import simulate_batch_parallel
 from sitl.simulation import simulate, simulate_stepwise
@@ -145,6 +145,7 @@ def estimator_cost(repeat: int) -> str:
     return f"{statistics.median(per):.0f} us [{min(per):.0f}, {max(per):.0f}] per IMU sample"
 
 
+@stdout_may_close
 def main(argv: Sequence[str] | None = None) -> int:
     ap = ArgumentParser(prog="uuv-bench", description=__doc__)
     ap.add_argument("--repeat", type=int, default=3)

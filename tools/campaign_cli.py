@@ -44,6 +44,7 @@ from autopilot.cli_common import (
     Stopped,
     fail,
     raise_on_stop_signals,
+    stdout_may_close,
     stop_signals_held,
 )
 from autopilot.vehicle.control_loop import CONTROLLERS
@@ -228,6 +229,7 @@ def _stop_dask(client: Any, cluster: Any, local: bool) -> None:
             p.join(1)
 
 
+@stdout_may_close
 def main(argv: Sequence[str] | None = None) -> int:
     raise_on_stop_signals()  # SIGINT/SIGTERM: a one-line report and 130/143, no traceback
     try:

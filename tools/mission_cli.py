@@ -26,7 +26,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from autopilot.cli_common import ArgumentParser, fail  # noqa: E402
+from autopilot.cli_common import ArgumentParser, fail, stdout_may_close  # noqa: E402
 from autopilot.core import mission as mi  # noqa: E402
 from autopilot.core.mission import MissionItem  # noqa: E402
 from autopilot.links.mission_file import (  # noqa: E402
@@ -187,6 +187,7 @@ def describe(it: MissionItem) -> str:
             f"p3 {f(it.param3)} p4 {f(it.param4)}  {where}")
 
 
+@stdout_may_close
 def main(argv: Sequence[str] | None = None) -> int:
     ap = ArgumentParser(prog=PROG, description="Upload, download, clear or list the mission "
                         "of a MAVLink vehicle (QGC WPL 110 or .plan files).")

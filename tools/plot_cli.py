@@ -15,7 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from autopilot.cli_common import ArgumentParser, fail
+from autopilot.cli_common import ArgumentParser, fail, stdout_may_close
 from autopilot.links.csv_log import CsvLogError, merge_logs, read_csv
 from autopilot.links.parm_file import ParamFileError, load_parm_files
 from autopilot.vehicle import config
@@ -27,6 +27,7 @@ from sitl.sim_cli import format_metrics
 PROG = "uuv-plot"
 
 
+@stdout_may_close
 def main(argv: Sequence[str] | None = None) -> int:
     ap = ArgumentParser(prog=PROG, description="Write the paper's Figs. 2-7 (PNG) from run logs.")
     ap.add_argument("logs", nargs="+", metavar="LOG", help="CSV written by uuv-sim, uuv-sitl or "
