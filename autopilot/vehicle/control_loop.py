@@ -17,7 +17,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from autopilot.core import control
+from autopilot.core import dynamics as dyn
 from autopilot.core.allocation import ThrusterGeometry
+from autopilot.core.angles import wrap
 from autopilot.core.antsmc import gains_matrix
 from autopilot.core.current_heading import PSI, R_DOT, R
 from autopilot.core.model import Vec, VehicleModel
@@ -168,3 +170,20 @@ def warm_up() -> None:
         loop.step(0.0, zero, zero)
         loop.step_ref(0.01, zero, zero, Reference(zero, zero, zero), {2: 0.0})
         loop.mix(zero)
+    warm_python_callers()
+
+
+def warm_python_callers() -> None:
+    """The compiled functions the vehicle and its links call from Python, each at the types
+    they are called with: telemetry's R(Theta) and T^-1 (LOCAL_POSITION_NED, ATTITUDE_TARGET),
+    GUIDED's frames, the vehicle's eta_dot and ACRO rates, the heading wraps (CONDITION_YAW,
+    ACRO, the estimator's magnetometer). On a fresh install each would compile on its first
+    call, in the control loop (measured: a clean-clone CI run's ESCs timed out twice, 12
+    timeouts for 6, in the stack test that expects one)."""
+    eta = np.zeros(6)
+    tr = dyn.trig(eta)
+    dyn.R_matrix(eta)
+    dyn.eta_dot(tr, eta)
+    dyn.euler_rates(tr, 0.0, 0.0, 0.0)
+    dyn.J_inv_mul(tr, eta)
+    wrap(0.0)
