@@ -90,7 +90,7 @@ class EstimatorSettings:
     dvl_offset_body: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m, DVL lever arm FRD
     dvl_max_speed: float = 5.0  # m/s, faster is absurd for this vehicle
     depth_min: float = -2.0  # m, shallower (above the surface) is absurd
-    surface_sd: float = 0.1  # m, a depth reading at the surface as a measurement (see above)
+    surface_sd: float = 0.1  # m, sd of a depth reading at the surface (update_depth)
     depth_max: float = 300.0  # m
     position_max: float = 1.0e5  # m from the origin
     gyro_max: float = 35.0  # rad/s (2000 deg/s, a MEMS full scale)
