@@ -19,18 +19,11 @@ estimator gets in lockstep SITL, up to the transports (float16/float32 fields as
 
 from __future__ import annotations
 
-from typing import Any
-
 from autopilot.core.geodesy import Origin
 from autopilot.links.can_sensors import CanSensorDecoder
 from autopilot.links.dvl_a50 import DvlA50Client
 from autopilot.links.mavlink.dialect import mavlink
-from autopilot.links.mavlink.position_inputs import DEFAULT_SD
-from autopilot.links.position_fix_input import (
-    from_gps_input,
-    from_odometry,
-    from_vision_position,
-)
+from autopilot.links.position_fix_input import unpack
 from autopilot.vehicle.nav_input import NavSample
 from autopilot.vehicle.navigator import Navigator
 from autopilot.vehicle.param_registry import ParamSet
@@ -66,19 +59,9 @@ class OnboardNav:
 
     def _mavlink_bytes(self, data: bytes) -> None:
         for msg in self.parser.parse_buffer(data) or []:
-            got = self._unpack(msg)
+            got = unpack(msg, self.origin, self.max_range)
             if got is not None:
                 self.navigator.feed(got)
-
-    def _unpack(self, msg: Any) -> Any:
-        kind = msg.get_type()
-        if kind == "GPS_INPUT":
-            return from_gps_input(msg, self.origin, DEFAULT_SD, self.max_range)
-        if kind == "GLOBAL_VISION_POSITION_ESTIMATE":
-            return from_vision_position(msg, DEFAULT_SD, self.max_range)
-        if kind == "ODOMETRY":
-            return from_odometry(msg)
-        return None
 
     def after_step(self, step: StepMotion, thrust: list[float]) -> None:
         """The plant went through ``step``: its sensor samples into the estimator."""

@@ -77,8 +77,7 @@ class PositionFixes:
     """``send`` takes one encoded MAVLink message (OSError when it cannot go): a
     ``UdpSender``, or in process (``uuv-sim``, sitl/onboard_nav.py) the autopilot's parser."""
 
-    def __init__(self, params: ParamSet, target: tuple[str, int] | None = None,
-                 send: Callable[[bytes], None] | None = None) -> None:
+    def __init__(self, params: ParamSet, send: Callable[[bytes], None]) -> None:
         self.usbl_kind = int(params["USBL_ENABLE"])
         self.mocap_on = int(params["NAV_SOURCE"]) == 2 or int(params["MOCAP_ENABLE"]) == 1
         self.origin = origin_from_params(params)
@@ -94,12 +93,6 @@ class PositionFixes:
         self.gps = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=mavlink.MAV_COMP_ID_GPS)
         self.vio = mavlink.MAVLink(None, srcSystem=sysid,
                                    srcComponent=mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY)
-        if (target is None) == (send is None):
-            raise ValueError("PositionFixes needs exactly one of a UDP target and a sender")
-        self.udp: UdpSender | None = None
-        if send is None:
-            assert target is not None
-            self.udp = send = UdpSender(target)
         self.send = send
         self.pending: list[tuple[float, str, bytes]] = []
         self.sent = {"usbl": 0, "odometry": 0}
@@ -165,8 +158,4 @@ class PositionFixes:
     def summary(self) -> str:
         return (f"USBL fixes {self.sent['usbl']}, ODOMETRY {self.sent['odometry']}, send errors "
                 f"{self.send_errors}")
-
-    def close(self) -> None:
-        if self.udp is not None:
-            self.udp.close()
 

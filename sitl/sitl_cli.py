@@ -28,7 +28,7 @@ from autopilot.vehicle.param_registry import ParamError, ParamSet
 from sitl.accessory_sim import AccessoryBank
 from sitl.can_faults import FaultSpec, FaultSpecError, FaultyIO
 from sitl.plant_runner import SimulationDiverged
-from sitl.position_fixes import PositionFixes, udp_target
+from sitl.position_fixes import PositionFixes, UdpSender, udp_target
 from sitl.sensor_bank import SensorBank
 from sitl.sensor_bank import enabled as sensors_enabled
 from sitl.sitl_process import SitlProcess
@@ -101,13 +101,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             faults = FaultSpec.parse(args.can_faults)
         except FaultSpecError as exc:
             fail(PROG, str(exc))
-    fixes = None
+    fixes, fixes_out = None, None
     if int(params["USBL_ENABLE"]) or int(params["MOCAP_ENABLE"]) or int(params["NAV_SOURCE"]) == 2:
         if not args.fixes_to:
             fail(PROG, "position fixes are on (USBL_ENABLE, MOCAP_ENABLE or NAV_SOURCE 2) but "
                  "--fixes-to udpout:HOST:PORT (the autopilot's MAVLink port) is not given")
         try:
-            fixes = PositionFixes(params, udp_target(args.fixes_to))
+            fixes_out = UdpSender(udp_target(args.fixes_to))
+            fixes = PositionFixes(params, fixes_out)
         except ValueError as exc:
             fail(PROG, str(exc))
         except OSError as exc:
@@ -175,8 +176,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         node.close()
         if proc.sensors is not None:
             proc.sensors.close()
-        if fixes is not None:
-            fixes.close()
+        if fixes_out is not None:
+            fixes_out.close()
     st = node.stats
     print(f"{PROG}: simulated {report.sim_time:.2f} s in {report.wall_time:.2f} s wall "
           f"({report.speed:.1f}x real time), {report.steps} steps, lockstep misses "

@@ -40,13 +40,12 @@ def parsed(data: bytes) -> Any:
 
 def noiseless(**over: float) -> PositionFixes:
     p = ParamSet({"USBL_NOISE": 0.0, "MOCAP_POS_SD": 0.0, "MOCAP_ATT_SD": 0.0, **over})
-    return PositionFixes(p, ("127.0.0.1", 9))
+    return PositionFixes(p, lambda data: None)  # the tests read the encoded bytes
 
 
 def test_gps_input_round_trip_to_local_ned() -> None:
     f = noiseless(USBL_ENABLE=1, USBL_NOISE=0.0)
     s = from_gps_input(parsed(f._usbl(truth())), origin_from_params(ParamSet()))
-    f.close()
     assert isinstance(s, PositionSample) and s.t == pytest.approx(3.25)
     # degE7 steps are 1.1 cm in latitude (1e-7 deg * 111 km), less in longitude
     assert s.ned == pytest.approx(ETA[:3], abs=0.006)
@@ -75,7 +74,6 @@ def test_gps_input_accuracy_and_rejections() -> None:
 def test_vision_position_round_trip_and_unknown_covariance() -> None:
     f = noiseless(USBL_ENABLE=2, USBL_NOISE=0.3)
     m = parsed(f._usbl(truth()))
-    f.close()
     s = from_vision_position(m)
     assert isinstance(s, PositionSample)
     assert np.linalg.norm(s.ned - ETA[:3]) < 0.3 * 6  # 0.3 m noise per axis
@@ -90,7 +88,6 @@ def test_vision_position_round_trip_and_unknown_covariance() -> None:
 def test_odometry_round_trip_in_the_body_frame() -> None:
     f = noiseless(MOCAP_ENABLE=1)
     s = from_odometry(parsed(f._odometry(truth())))
-    f.close()
     assert isinstance(s, OdometrySample) and s.t == pytest.approx(3.25)
     assert s.pos_ned == pytest.approx(ETA[:3], abs=1e-5)  # float32 on the wire
     w, x, y, z = s.quat_wxyz

@@ -128,3 +128,21 @@ def _rotation_wxyz(q: Vec) -> Vec:
         [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
         [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+DEFAULT_SD = 1.0  # m, a fix's 1-sigma accuracy where its driver gives none
+FIX_MESSAGES = ("GPS_INPUT", "GLOBAL_VISION_POSITION_ESTIMATE", "ODOMETRY")
+
+
+def unpack(m: Any, origin: Origin, max_range: float
+           ) -> PositionSample | OdometrySample | Rejection | None:
+    """One of FIX_MESSAGES as the estimator takes it (None for any other message): what the
+    MAVLink server gives the vehicle, and ``uuv-sim`` its in-process estimator."""
+    kind = m.get_type()
+    if kind == "GPS_INPUT":
+        return from_gps_input(m, origin, DEFAULT_SD, max_range)
+    if kind == "GLOBAL_VISION_POSITION_ESTIMATE":
+        return from_vision_position(m, DEFAULT_SD, max_range)
+    if kind == "ODOMETRY":
+        return from_odometry(m)
+    return None

@@ -10,14 +10,8 @@ from collections.abc import Callable
 from typing import Any
 
 from autopilot.links.mavlink.dialect import mavlink as m
-from autopilot.links.position_fix_input import (
-    from_gps_input,
-    from_odometry,
-    from_vision_position,
-)
+from autopilot.links.position_fix_input import FIX_MESSAGES, unpack
 from autopilot.vehicle.vehicle import Vehicle
-
-DEFAULT_SD = 1.0  # m, a fix's 1-sigma accuracy where its driver gives none
 
 
 class PositionInputs:
@@ -26,23 +20,11 @@ class PositionInputs:
         self.say = say  # (text, severity, to)
         self._ignored: set[str] = set()
         self.handlers: dict[str, Callable[[Any, Any], None]] = {  # (message, sender)
-            "GPS_INPUT": self.on_gps_input,
-            "GLOBAL_VISION_POSITION_ESTIMATE": self.on_vision_position,
-            "ODOMETRY": self.on_odometry,
-        }
+            kind: self.on_fix for kind in FIX_MESSAGES}
 
-    def _max_range(self) -> float:
-        return float(self.vehicle.params["MIS_MAX_DIST"])
-
-    def on_gps_input(self, msg: Any, sender: Any) -> None:
-        self._give(msg, sender, from_gps_input(msg, self.vehicle.origin, DEFAULT_SD,
-                                               self._max_range()))
-
-    def on_vision_position(self, msg: Any, sender: Any) -> None:
-        self._give(msg, sender, from_vision_position(msg, DEFAULT_SD, self._max_range()))
-
-    def on_odometry(self, msg: Any, sender: Any) -> None:
-        self._give(msg, sender, from_odometry(msg))
+    def on_fix(self, msg: Any, sender: Any) -> None:
+        self._give(msg, sender, unpack(msg, self.vehicle.origin,
+                                       float(self.vehicle.params["MIS_MAX_DIST"])))
 
     def _give(self, msg: Any, sender: Any, got: Any) -> None:
         why = self.vehicle.on_position_input(got)
