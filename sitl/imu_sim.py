@@ -5,8 +5,10 @@ deviation IMU_*_BIAS) + a random walk (IMU_*_BRW). White noise per sample has th
 deviation NSD sqrt(rate), the discrete equivalent of a density NSD (Kalibr's convention); the
 walk's step per sample is BRW / sqrt(rate). Defaults: ICM-42688-P-class, docs/sensors.md.
 
-The message carries the sample's time of validity (timestamp, simulation us), the values as
-float16 ``*_latest`` and, precisely, as float32 integrals over the sample interval 1 / rate.
+The sensor bank samples it with the interval's mean motion (``StepMotion.mean_before``), as
+a real IMU integrates over its interval. The message carries the sample's time of validity
+(timestamp, simulation us), the values as float16 ``*_latest`` and, precisely, as float32
+integrals over the sample interval 1 / rate.
 No covariance: 47 bytes + CRC are 7 classic CAN frames, with the 6-element diagonal 9; at
 200 Hz that is 1400 instead of 1800 frames/s (about 18 % of a 1 Mbit/s bus instead of 23 %),
 and in SITL every frame is a datagram (35 us of kernel time each, measured). The noise

@@ -79,7 +79,7 @@ class SensorBank:
         """The plant went through ``step`` under ``thrust``."""
         t1 = step.t0 + step.dt
         for t in self._imu_at.due(t1):
-            self.publish(self.imu.sample(step.at(t)))
+            self.publish(self.imu.sample(step.mean_before(t, 1.0 / self.imu.rate)))
             self.published["imu"] += 1
         for t in self._mag_at.due(t1):
             self.publish(self.mag.sample(step.at(t), thrust))

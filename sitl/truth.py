@@ -58,6 +58,14 @@ class StepMotion:
         return Motion(t, eta, self.nu0 + a * self.d_nu, self.nu_dot,
                       dyn.R_matrix(eta))
 
+    def mean_before(self, t: float, h: float) -> Motion:
+        """The motion an integrating sensor (an IMU's delta angle and delta velocity over its
+        interval) reports at t for the interval (t - h, t]: the state at the midpoint, the
+        exact mean of the linearly interpolated nu (the attitude's to O(h^2)), stamped t. An
+        interval reaching back before t0 takes the midpoint of its part inside this step."""
+        m = self.at(max(t - 0.5 * h, 0.5 * (self.t0 + t)))
+        return Motion(t, m.eta, m.nu, m.nu_dot, m.R)
+
 
 class Schedule:
     """Sample instants n / rate, n = 1, 2, ...: those in (t0, t1] (integer counting, no drift)."""

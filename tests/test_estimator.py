@@ -153,6 +153,11 @@ def test_static_alignment() -> None:
     assert abs(phi - e_true[0]) < tilt_bound and abs(theta - e_true[1]) < tilt_bound
     assert abs(psi - e_true[2]) < math.radians(0.5) + tilt_bound * math.tan(math.radians(60))
     assert est.initialised and est.euler() == pytest.approx((phi, theta, psi), abs=1e-12)
+    # the aligned start is the local origin: north and east known to align_origin_sd (1 mm),
+    # the depth to init_pos_sd (1 cm), the depth sensor's to find
+    d = est.sd()
+    assert d["sd_x"] == d["sd_y"] == SETTINGS.align_origin_sd
+    assert d["sd_z"] == SETTINGS.init_pos_sd
 
 
 # ------------------------------------------------------------------ the helix flight

@@ -68,6 +68,20 @@ def test_step_motion_interpolates_and_wraps_yaw() -> None:
     assert m.nu == pytest.approx([0.5] * 6) and m.nu_dot == pytest.approx([100.0] * 6)
 
 
+def test_step_motion_mean_before_is_the_interval_mean() -> None:
+    """What an IMU's integrals report at t for (t - h, t]: nu is linear over the step, so its
+    mean is the midpoint's. Step 0 -> 0.01 s, nu 0 -> 1: at t = 0.005, h = 0.005 the mean is
+    nu(0.0025) = 0.25 (the instant's value, 0.5, would lead it by h / 2); stamped t. An
+    interval reaching back before t0 (t = 0.003, h = 0.005) takes the midpoint of its part in
+    the step, 0.0015 s: 0.15."""
+    s = StepMotion(0.0, 0.01, np.zeros(6), np.zeros(6), np.ones(6), np.ones(6))
+    m = s.mean_before(0.005, 0.005)
+    assert m.t == 0.005
+    assert m.nu == pytest.approx([0.25] * 6) and m.eta == pytest.approx([0.25] * 6)
+    assert m.nu_dot == pytest.approx([100.0] * 6)
+    assert s.mean_before(0.003, 0.005).nu == pytest.approx([0.15] * 6)
+
+
 def test_schedule_counts_instants_without_drift() -> None:
     s = Schedule(200.0)
     got = [t for k in range(1000) for t in s.due((k + 1) * 0.01)]

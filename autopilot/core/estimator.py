@@ -80,6 +80,8 @@ class EstimatorSettings:
     init_gyro_bias_sd: float = math.radians(0.2)  # rad/s
     init_accel_bias_sd: float = 0.03  # m/s^2
     align_tilt_sd: float = 2.0e-4  # rad, levelling noise of a static alignment besides the bias
+    align_origin_sd: float = 1.0e-3  # m, horizontal: the alignment's start defines the local
+    # origin (p_ned's north and east), so only its depth, the sensor's to find, is uncertain
     # magnetometer: the Earth field at the site, in the units of the samples
     mag_declination: float = 0.0  # rad, east of true north positive
     mag_inclination: float = math.radians(60.0)  # rad, down positive
@@ -656,6 +658,7 @@ class Estimator:
         P[DT:DT + 2, DT:DT + 2] = J @ Pbb @ J.T + s.align_tilt_sd ** 2 * np.eye(2)
         P[DT:DT + 2, DBA:DBA + 3] = J @ Pbb
         P[DBA:DBA + 3, DT:DT + 2] = (J @ Pbb).T
+        P[DP, DP] = P[DP + 1, DP + 1] = s.align_origin_sd ** 2
         self._rev += 1
         return phi, theta, psi
 
