@@ -17,6 +17,7 @@ from autopilot.core.model import Vec, VehicleModel
 from autopilot.vehicle import config
 from autopilot.vehicle.param_registry import ParamSet
 from sitl.current_source import CurrentSource
+from sitl.truth import StepMotion
 
 INTEGRATOR_NAMES = ("euler", "rk4")
 
@@ -43,6 +44,11 @@ class PlantRunner:
         self.eta = np.zeros(6) if eta0 is None else np.array(eta0, dtype=float)
         self.nu = np.zeros(6) if nu0 is None else np.array(nu0, dtype=float)
         self.k = 0
+        # the explicit Euler step moves the pose with the step's first nu: the velocity
+        # sensors see nu half a step late (StepMotion's lag), RK4's pose needs no lag
+        self._lag = 0.5 if self._integrator == 0 else 0.0
+        self._nu_before = self.nu
+        self.last_step: StepMotion | None = None  # the motion of the newest step, for sensors
 
     @property
     def t(self) -> float:
@@ -64,4 +70,7 @@ class PlantRunner:
         self.k += 1
         if not finite:
             raise SimulationDiverged(f"state became non-finite at t = {self.t:.2f} s")
+        self.last_step = StepMotion(self.t - self.dt, self.dt, self.eta, self.nu, eta, nu,
+                                    self._nu_before, self._lag)
+        self._nu_before = self.nu
         self.eta, self.nu = eta, nu

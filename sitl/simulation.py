@@ -30,7 +30,6 @@ from autopilot.vehicle.param_registry import ParamSet
 from sitl import kernel
 from sitl.onboard_nav import OnboardNav
 from sitl.plant_runner import INTEGRATOR_NAMES, PlantRunner, SimulationDiverged
-from sitl.truth import StepMotion
 
 __all__ = ["CONTROLLERS", "INTEGRATOR_NAMES", "SimResult", "SimulationDiverged", "simulate",
            "simulate_on_sensors", "simulate_stepwise"]
@@ -155,10 +154,9 @@ def simulate_on_sensors(params: ParamSet, duration: float, controller: str = "an
                 sat_log[k] = c.saturated
         out["eta"][k], out["nu"][k], out["thrust"][k] = plant.eta, plant.nu, thrust
         vc_log[k] = plant.current_ned()
-        eta0, nu0 = plant.eta, plant.nu
         plant.step(thrust)
-        nav.after_step(StepMotion(t, plant.dt, eta0, nu0, plant.eta, plant.nu),
-                       list(map(float, thrust)))
+        assert plant.last_step is not None
+        nav.after_step(plant.last_step, list(map(float, thrust)))
     if not np.isfinite(t_start):
         raise SimulationDiverged(f"the estimator did not converge in {duration:g} s")
     return SimResult(t=np.arange(n) * plant.dt, eta=out["eta"], nu=out["nu"],

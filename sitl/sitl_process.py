@@ -44,7 +44,6 @@ from sitl.nav_source import NavSource
 from sitl.plant_runner import PlantRunner
 from sitl.position_fixes import PositionFixes
 from sitl.sensor_bank import SensorBank
-from sitl.truth import StepMotion
 
 START_RESEND = 0.2  # s wall: re-publish the first sample while waiting for the autopilot
 SPIN = 0.002  # s wall: lockstep busy-polls this long for the answer before blocking
@@ -188,10 +187,9 @@ class SitlProcess:
                 self.log.write_row([t, *plant.eta.tolist(), *plant.nu.tolist(), *NAN6,
                                     *thrust, *NAN6, *NAN6,
                                     *plant.current_ned().tolist()])
-            eta0, nu0 = plant.eta, plant.nu
             plant.step(thrust)
-            if self.sensors is not None or self.fixes is not None:
-                step = StepMotion(t, dt, eta0, nu0, plant.eta, plant.nu)
+            step = plant.last_step
+            if step is not None and (self.sensors is not None or self.fixes is not None):
                 if self.sensors is not None:
                     self.sensors.after_step(step, thrust)
                 if self.fixes is not None:

@@ -2,7 +2,13 @@
 
 Over one plant step [t_k, t_k + dt) the body acceleration is (nu_{k+1} - nu_k) / dt: exactly the
 held nu_dot of the Euler step (ERRATA 13), the step's mean for RK4. A sensor sampling inside
-the step sees the state interpolated linearly between the two ends. The specific force an
+the step sees the pose interpolated linearly between the two ends, and nu so too, but for the
+Euler step half a step late: that step moves the pose with its first nu, eta_{k+1} = eta_k +
+dt J(eta_k) nu_k, the integral of the interpolated nu delayed by dt / 2, so the velocity and
+rate sensors (IMU, DVL, odometry) see nu(t - dt / 2) and what they integrate to is the pose
+the position and attitude sensors see. Without the lag, the SITL's own gyro integrated to an
+attitude 4.8-5.1 ms ahead of the plant's (correlation 0.99 with the rate, seed 3 under the
+paper's currents). The specific force an
 accelerometer at the body origin measures, in body FRD (Fossen 2011 eq. (14.2) with a flat,
 non-rotating Earth):
 
@@ -43,7 +49,10 @@ class Motion:
 class StepMotion:
     """Interpolation over one step from (t0, eta0, nu0) to (t0 + dt, eta1, nu1)."""
 
-    def __init__(self, t0: float, dt: float, eta0: Vec, nu0: Vec, eta1: Vec, nu1: Vec) -> None:
+    def __init__(self, t0: float, dt: float, eta0: Vec, nu0: Vec, eta1: Vec, nu1: Vec,
+                 nu_before: Vec | None = None, lag: float = 0.0) -> None:
+        """``nu_before``: nu at the start of the step before (default nu0); ``lag``: the
+        fraction of a step by which the velocity sensors see nu late (0.5 for Euler)."""
         self.t0, self.dt = t0, dt
         self.eta0, self.nu0 = eta0, nu0
         d_eta = eta1 - eta0
@@ -51,12 +60,18 @@ class StepMotion:
         self.d_eta = d_eta
         self.d_nu = nu1 - nu0
         self.nu_dot = self.d_nu / dt
+        self.lag = lag
+        self.d_nu_before = nu0 - (nu0 if nu_before is None else nu_before)
 
     def at(self, t: float) -> Motion:
         a = min(max((t - self.t0) / self.dt, 0.0), 1.0)
         eta = self.eta0 + a * self.d_eta
-        return Motion(t, eta, self.nu0 + a * self.d_nu, self.nu_dot,
-                      dyn.R_matrix(eta))
+        s = a - self.lag  # where in the interpolation of nu the velocity sensors are
+        if s >= 0.0:
+            nu, nu_dot = self.nu0 + s * self.d_nu, self.nu_dot
+        else:  # still in the step before
+            nu, nu_dot = self.nu0 + s * self.d_nu_before, self.d_nu_before / self.dt
+        return Motion(t, eta, nu, nu_dot, dyn.R_matrix(eta))
 
     def mean_before(self, t: float, h: float) -> Motion:
         """The motion an integrating sensor (an IMU's delta angle and delta velocity over its

@@ -16,17 +16,23 @@ import numpy as np
 import pytest
 
 from autopilot.core.estimator import (
+    BG_,
+    DBA,
+    DBG,
     DT,
+    EARTH_RATE,
     Estimator,
     EstimatorSettings,
     Kind,
     OutputPredictor,
     OutputSettings,
     _Meas,
+    euler_to_rotation_cov,
     quat_exp,
     quat_from_euler,
     quat_mul,
     rotation,
+    still_gyro_bias,
 )
 from tests.estimator_sim import SETTINGS, Log, Scenario, field_ned, run, truth
 
@@ -158,6 +164,59 @@ def test_static_alignment() -> None:
     d = est.sd()
     assert d["sd_x"] == d["sd_y"] == SETTINGS.align_origin_sd
     assert d["sd_z"] == SETTINGS.init_pos_sd
+
+
+def test_still_gyro_bias_calibrates_at_rest_and_refuses_a_turning_start() -> None:
+    """1 s at 200 Hz at rest: the mean rate is the bias, to the white noise's 6.9e-4 rad/s /
+    sqrt(200) = 4.9e-5 rad/s (4 sigma asserted); its sd is that and the Earth's rotation
+    (7.29e-5 rad/s, not modelled) in quadrature, 8.8e-5. A start turning at a growing rate
+    (0 -> 0.02 rad/s: the halves' means 0.01 rad/s apart, over the 0.1 deg/s tolerance) and a
+    mean beyond 5 turn-on sigmas are not still: None."""
+    rng = np.random.default_rng(7)
+    b = np.array([0.01, -0.005, 0.008])
+    still = b + 6.9e-4 * rng.standard_normal((200, 3))
+    got = still_gyro_bias(still, math.radians(0.1), math.radians(0.5))
+    assert got is not None
+    mean, sd = got
+    assert np.all(np.abs(mean - b) < 4 * 6.9e-4 / math.sqrt(200))
+    assert sd == pytest.approx(np.hypot(6.9e-4 / math.sqrt(200), EARTH_RATE), rel=0.15)
+    turning = still + np.outer(np.linspace(0.0, 0.02, 200), [0.0, 0.0, 1.0])
+    assert still_gyro_bias(turning, math.radians(0.1), math.radians(0.5)) is None
+    assert still_gyro_bias(still + 0.1, math.radians(0.1), math.radians(0.5)) is None
+
+
+def test_alignment_in_motion_keeps_wide_uncorrelated_tilt() -> None:
+    """Aligned at rest, the tilt's prior is the accelerometer bias's alias (correlated with
+    it); aligned while turning (still=False) the mean specific force held the vehicle's own
+    acceleration: roll and pitch known only to align_moving_tilt_sd (5 deg), not correlated
+    with the bias, and a given gyro bias is taken with its sd."""
+    f = np.array([0.0, 0.0, -9.80665])
+    m = field_ned()
+    rest, moving = Estimator(SETTINGS), Estimator(SETTINGS)
+    rest.align(0.0, f, m)
+    bias = (np.array([1e-3, -2e-3, 3e-3]), np.full(3, 1e-4))
+    moving.align(0.0, f, m, gyro_bias=bias, still=False)
+    assert np.any(np.abs(rest.P[DT:DT + 2, DBA:DBA + 3]) > 0.0)
+    assert np.all(moving.P[DT:DT + 2, DBA:DBA + 3] == 0.0)
+    assert np.diag(moving.P)[DT:DT + 2] == pytest.approx([math.radians(5.0) ** 2] * 2)
+    assert moving.x[BG_:BG_ + 3] == pytest.approx(bias[0])
+    assert np.diag(moving.P)[DBG:DBG + 3] == pytest.approx([1e-8] * 3)
+
+
+@pytest.mark.parametrize("pitch_deg", [0.0, 50.0])
+def test_odometry_euler_covariance_maps_to_the_rotation_vector(pitch_deg: float) -> None:
+    """MAVLink ODOMETRY's pose covariance is over (roll, pitch, yaw); the filter's attitude
+    error is a rotation vector in NED, dtheta = R T^-1 d(roll, pitch, yaw). An isotropic
+    Euler sigma^2 I maps to R T^-1 T^-T R^T sigma^2, whose eigenvalues are those of T^-1
+    T^-T: level 1, 1, 1; at roll 0 and pitch theta, T^-1 = [[1, 0, -s], [0, 1, 0], [0, 0,
+    c]], eigenvalues 1 and 1 -+ sin(theta) (0.234 and 1.766 at 50 deg: the sd up to 1.33
+    times the Euler one)."""
+    th = math.radians(pitch_deg)
+    R = rotation(quat_from_euler(0.0, th, math.radians(30.0)))
+    C = euler_to_rotation_cov(R, 4e-6 * np.eye(3))
+    ev = np.sort(np.linalg.eigvalsh(C)) / 4e-6
+    assert ev == pytest.approx(sorted([1.0 - math.sin(th), 1.0, 1.0 + math.sin(th)]),
+                               abs=1e-9)
 
 
 # ------------------------------------------------------------------ the helix flight

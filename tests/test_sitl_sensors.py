@@ -22,6 +22,7 @@ from sitl.dvl_server import DvlServer
 from sitl.dvl_sim import DvlSim, ping_rate
 from sitl.imu_sim import ImuSim
 from sitl.mag_sim import MagSim, earth_field_ned
+from sitl.plant_runner import PlantRunner
 from sitl.truth import Motion, Schedule, StepMotion
 from tests.stats_bounds import sd_ratio_bounds
 
@@ -80,6 +81,46 @@ def test_step_motion_mean_before_is_the_interval_mean() -> None:
     assert m.nu == pytest.approx([0.25] * 6) and m.eta == pytest.approx([0.25] * 6)
     assert m.nu_dot == pytest.approx([100.0] * 6)
     assert s.mean_before(0.003, 0.005).nu == pytest.approx([0.15] * 6)
+
+
+def test_step_motion_lag_puts_the_velocity_sensors_half_a_step_late() -> None:
+    """lag 0.5 (the Euler step): nu seen at t is the interpolation at t - dt / 2, in the step
+    before for the first half. Steps nu -1 -> 0 -> 1: at t0 + dt / 4, nu = -0.25 with the
+    step before's slope; at t0 + 3 dt / 4, 0.25. Over the step its mean is nu0 = 0, the
+    nu the Euler step moved the pose with (without the lag: 0.5)."""
+    s = StepMotion(0.0, 0.01, np.zeros(6), np.zeros(6), np.ones(6), np.ones(6),
+                   nu_before=-np.ones(6), lag=0.5)
+    assert s.at(0.0025).nu == pytest.approx([-0.25] * 6)
+    assert s.at(0.0025).nu_dot == pytest.approx([100.0] * 6)
+    assert s.at(0.0075).nu == pytest.approx([0.25] * 6)
+    ts = np.linspace(0.0, 0.01, 1001)
+    assert np.mean([s.at(t).nu[0] for t in ts]) == pytest.approx(0.0, abs=1e-9)
+    plain = StepMotion(0.0, 0.01, np.zeros(6), np.zeros(6), np.ones(6), np.ones(6))
+    assert np.mean([plain.at(t).nu[0] for t in ts]) == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("integ", [0, 1])
+def test_plant_steps_carry_the_lag_their_integrator_needs(integ: int) -> None:
+    """The plant's last step for the sensors: Euler (SIM_INTEG 0) moves the pose with the
+    step's first nu, so the sensors' mean nu over the step must be nu0 up to the second
+    difference of nu / 8 (the lag's residual); RK4 (1) moves it with the step's mean, so no
+    lag: the linear interpolation's mean (nu0 + nu1) / 2."""
+    p = ParamSet()
+    p.set("SIM_INTEG", integ)
+    plant = PlantRunner(p)
+    nus = [plant.nu.copy()]
+    for _ in range(3):
+        plant.step([20.0, -10.0, 5.0, 0.0, 15.0, -5.0])
+        nus.append(plant.nu.copy())
+    step = plant.last_step
+    assert step is not None and step.lag == (0.5 if integ == 0 else 0.0)
+    ts = np.linspace(step.t0, step.t0 + step.dt, 2001)
+    mean = np.mean([step.at(t).nu for t in ts], axis=0)
+    nu_b, nu0, nu1 = nus[1], nus[2], nus[3]
+    if integ == 0:
+        assert np.all(np.abs(mean - nu0) <= np.abs(nu1 - 2 * nu0 + nu_b) / 8 + 1e-6)
+    else:
+        assert mean == pytest.approx(0.5 * (nu0 + nu1), abs=1e-6)
 
 
 def test_schedule_counts_instants_without_drift() -> None:

@@ -33,12 +33,14 @@ from enum import IntEnum
 import numpy as np
 from numpy.typing import NDArray
 
+from autopilot.core import dynamics
 from autopilot.core.angles import wrap
 from autopilot.core.jit import njit
 
 Arr = NDArray[np.float64]
 
 GRAVITY = 9.80665  # m/s^2, standard gravity, NED down is +z
+EARTH_RATE = 7.292115e-5  # rad/s, the Earth's rotation (not modelled: the still bias's floor)
 
 # nominal state layout
 P_, V_, Q_, BG_, BA_, VC_ = 0, 3, 6, 10, 13, 16
@@ -80,6 +82,7 @@ class EstimatorSettings:
     init_gyro_bias_sd: float = math.radians(0.2)  # rad/s
     init_accel_bias_sd: float = 0.03  # m/s^2
     align_tilt_sd: float = 2.0e-4  # rad, levelling noise of a static alignment besides the bias
+    align_moving_tilt_sd: float = math.radians(5.0)  # rad, roll and pitch aligned in motion
     align_origin_sd: float = 1.0e-3  # m, horizontal: the alignment's start defines the local
     # origin (p_ned's north and east), so only its depth, the sensor's to find, is uncertain
     # magnetometer: the Earth field at the site, in the units of the samples
@@ -521,6 +524,42 @@ def _euler_jacobian(R: Arr) -> Arr:
     return T @ R.T
 
 
+def euler_to_rotation_cov(R: Arr, C_euler: Arr) -> Arr:
+    """The covariance of the global attitude error (a small rotation vector in NED) from one
+    of (roll, pitch, yaw), as MAVLink ODOMETRY's pose_covariance gives it: dtheta = R T^-1
+    d(phi, theta, psi), the inverse of _euler_jacobian in closed form (dynamics.J_inv_mul's
+    T^-1: no singularity at theta = +-90 deg). Level, the two are the same; at 50 deg of
+    pitch an isotropic Euler noise is up to 1.33 times larger along one axis."""
+    eta = np.zeros(6)
+    eta[3:] = euler_of(R)
+    tr = dynamics.trig(eta)
+    M = np.empty((3, 3))
+    for i in range(3):
+        e = np.zeros(6)
+        e[3 + i] = 1.0
+        M[:, i] = dynamics.J_inv_mul(tr, e)[3:]
+    M = R @ M
+    return M @ np.asarray(C_euler, dtype=float).reshape(3, 3) @ M.T
+
+
+def still_gyro_bias(gyro: Arr, tol: float, bias_sd: float) -> tuple[Arr, Arr] | None:
+    """The gyro bias from samples at rest, as ArduPilot calibrates its gyros at boot: the mean
+    rate per axis, known to hypot(sample sd / sqrt(N), EARTH_RATE). None when the vehicle
+    moved (a current turning it): the means of the window's two halves differ by more than
+    tol on an axis, or the mean is beyond 5 turn-on sigmas (bias_sd) of zero. A steady turn
+    passes the first test; a vehicle started turning is not aligned at rest anyway."""
+    g = np.asarray(gyro, dtype=float).reshape(-1, 3)
+    n = g.shape[0]
+    if n < 4 or not _finite(g):
+        return None
+    h = n // 2
+    mean = g.mean(axis=0)
+    if (np.any(np.abs(g[:h].mean(axis=0) - g[h:].mean(axis=0)) > tol)
+            or np.any(np.abs(mean) > 5.0 * bias_sd)):
+        return None
+    return mean, np.hypot(g.std(axis=0) / math.sqrt(n), EARTH_RATE)
+
+
 def tilt_compensated_heading(field_body: Arr, phi: float, theta: float,
                              declination: float) -> tuple[float, float, float]:
     """(psi, horizontal field, inclination) of a magnetometer sample levelled with roll and
@@ -625,11 +664,17 @@ class Estimator:
         self._rev += 1
 
     def align(self, t: float, accel_mean: Arr, field_mean: Arr | None = None,
-              psi: float | None = None, p_ned: Arr | None = None) -> tuple[float, float, float]:
+              psi: float | None = None, p_ned: Arr | None = None,
+              gyro_bias: tuple[Arr, Arr] | None = None,
+              still: bool = True) -> tuple[float, float, float]:
         """Static alignment: roll and pitch from the mean specific force at rest
         (f = g [s theta, -c theta s phi, -c theta c phi]: phi = atan2(-f_y, -f_z), theta =
-        atan2(f_x, |f_yz|)), heading from the tilt-compensated mean field, or given. Returns
-        (phi, theta, psi)."""
+        atan2(f_x, |f_yz|)), heading from the tilt-compensated mean field, or given; the gyro
+        bias and its sd per axis when the start was still (``still_gyro_bias``), else zero
+        with the turn-on prior. ``still`` False (the gyros saw the vehicle turn): the mean
+        specific force held the vehicle's own acceleration, so roll and pitch are known only
+        to align_moving_tilt_sd, and not as the accelerometer bias's alias. Returns (phi,
+        theta, psi)."""
         f = np.asarray(accel_mean, dtype=float)
         if not _finite(f) or np.linalg.norm(f) < 0.5 * self.s.gravity:
             raise ValueError("alignment needs a finite specific force near 1 g")
@@ -653,12 +698,18 @@ class Estimator:
         # P_thth = J P_bb J^T + the levelling noise, P_thb = J P_bb (not independent, which
         # would claim the combination known better than either).
         s, P = self.s, self._P[0]
-        J = (np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]) / s.gravity) @ rotation(q)
-        Pbb = P[DBA:DBA + 3, DBA:DBA + 3]
-        P[DT:DT + 2, DT:DT + 2] = J @ Pbb @ J.T + s.align_tilt_sd ** 2 * np.eye(2)
-        P[DT:DT + 2, DBA:DBA + 3] = J @ Pbb
-        P[DBA:DBA + 3, DT:DT + 2] = (J @ Pbb).T
+        if still:
+            J = (np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]) / s.gravity) @ rotation(q)
+            Pbb = P[DBA:DBA + 3, DBA:DBA + 3]
+            P[DT:DT + 2, DT:DT + 2] = J @ Pbb @ J.T + s.align_tilt_sd ** 2 * np.eye(2)
+            P[DT:DT + 2, DBA:DBA + 3] = J @ Pbb
+            P[DBA:DBA + 3, DT:DT + 2] = (J @ Pbb).T
+        else:
+            P[DT:DT + 2, DT:DT + 2] = s.align_moving_tilt_sd ** 2 * np.eye(2)
         P[DP, DP] = P[DP + 1, DP + 1] = s.align_origin_sd ** 2
+        if gyro_bias is not None:
+            self._X[0][BG_:BG_ + 3] = gyro_bias[0]
+            P[DBG:DBG + 3, DBG:DBG + 3] = np.diag(np.asarray(gyro_bias[1], dtype=float) ** 2)
         self._rev += 1
         return phi, theta, psi
 
@@ -974,8 +1025,8 @@ class Estimator:
     def update_odometry(self, t_valid: float, pos_ned: Arr, quat_xyzw: Arr, vel_body: Arr,
                         pos_cov: Arr, att_cov: Arr, vel_cov: Arr) -> Result:
         """External odometry (motion capture, VIO): position NED, attitude body -> NED
-        (x, y, z, w), body velocity; covariances 3x3 each, att_cov that of the attitude error
-        as a small rotation vector in NED (for a near-level vehicle: roll, pitch, yaw)."""
+        (x, y, z, w), body velocity; covariances 3x3 each, att_cov that of (roll, pitch, yaw)
+        as MAVLink gives it (mapped to the rotation vector's, ``euler_to_rotation_cov``)."""
         bad = self._ready(Kind.ODOMETRY, t_valid, pos_ned, quat_xyzw, vel_body, pos_cov,
                           att_cov, vel_cov)
         if bad:
@@ -983,6 +1034,8 @@ class Estimator:
         qx, qy, qz, qw = (float(a) for a in np.asarray(quat_xyzw).reshape(4))
         nq = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
         Rm = np.zeros((9, 9))
+        if nq > 0.0:
+            att_cov = euler_to_rotation_cov(rotation(np.array([qw, qx, qy, qz]) / nq), att_cov)
         for i, C in enumerate((pos_cov, att_cov, vel_cov)):
             Rm[3 * i:3 * i + 3, 3 * i:3 * i + 3] = np.asarray(C, dtype=float).reshape(3, 3)
         p = np.asarray(pos_ned, dtype=float).reshape(3)

@@ -3,14 +3,18 @@
 (``sensor_input.py``), and the navigation sample it gives.
 
 * Alignment: the first ``ALIGN_S`` of IMU samples at rest give roll and pitch (the mean
-  specific force), the mean magnetometer field the heading, the depth sensor the depth; the
-  position starts at the origin's x, y. Until then there is no navigation, so nothing that
-  needs it can be armed.
+  specific force), the gyro bias (the mean rate, as ArduPilot calibrates its gyros at boot,
+  if the two halves of the window agree within ``STILL_TOL``), the mean magnetometer field
+  the heading, the depth sensor the depth; the position starts at the origin's x, y. A
+  vehicle that turned while aligning (a current moving it) keeps the gyro's turn-on prior and
+  a wide tilt prior. Until then there is no navigation, so nothing that needs it can be
+  armed.
 * NAV_SOURCE 1: IMU, magnetometer, depth, DVL, and USBL fixes when they come.
   NAV_SOURCE 2: IMU and external odometry (motion capture, VIO), depth as well.
 * The noise model: the sensors' parameters (``IMU_*`` bias random walks and turn-on biases,
   ``MAG_*`` field), the ones the SITL simulates with, and the process noise ``EKF_ACC_NSE`` /
-  ``EKF_GYR_NSE``, far above the datasheets' white noise (what the filter does not model).
+  ``EKF_GYR_NSE``, 1.5 and 2 times the datasheets' white noise (what the filter does not
+  model).
 * The magnetometer's hard-iron offsets ``MAG_OFS_*`` are removed (its calibration, as
   ArduPilot's COMPASS_OFS; the SITL simulates the same offsets), and so is the thrusters'
   field, ``MAG_MOT_*`` per ampere of the current the ESCs report (``motor_current``, set by
@@ -38,6 +42,7 @@ from autopilot.core.estimator import (
     Result,
     euler_of,
     rotation,
+    still_gyro_bias,
 )
 from autopilot.vehicle.nav_input import NavSample
 from autopilot.vehicle.param_registry import ParamSet
@@ -53,6 +58,7 @@ from autopilot.vehicle.sensor_input import (
 )
 
 ALIGN_S = 1.0  # s of IMU samples at rest for the static alignment
+STILL_TOL = math.radians(0.1)  # rad/s: the halves' mean rates further apart = not still
 AIDING_S = 2.0  # s: a kind of measurement fused this recently counts as aiding now
 POSE_ONLY_VEL_SD = 1.0e3  # m/s: an ODOMETRY without velocity fuses its pose only
 # EKF_STATUS_REPORT flags (MAVLink's EKF_STATUS_FLAGS, as ArduPilot sets them)
@@ -92,6 +98,7 @@ class Navigator:
         self.rejections = Rejections()
         self.events: list[str] = []
         self._accel: list[np.ndarray] = []
+        self._gyro: list[np.ndarray] = []
         self._field: list[np.ndarray] = []
         self._depth: float | None = None
         self._t0: float | None = None
@@ -166,15 +173,21 @@ class Navigator:
         if self._t0 is None:
             self._t0 = s.t
         self._accel.append(np.asarray(s.accel, dtype=float))
+        self._gyro.append(np.asarray(s.gyro, dtype=float))
         if s.t - self._t0 < ALIGN_S or not self._field or self._depth is None:
             return
+        still = still_gyro_bias(np.array(self._gyro), STILL_TOL, self.est.s.init_gyro_bias_sd)
         phi, theta, psi = self.est.align(s.t, np.mean(self._accel, axis=0),
                                          np.mean(self._field, axis=0),
-                                         p_ned=np.array([0.0, 0.0, self._depth]))
+                                         p_ned=np.array([0.0, 0.0, self._depth]),
+                                         gyro_bias=still, still=still is not None)
         self.output.reset()
+        gyro = ("gyro bias " + ", ".join(f"{math.degrees(b):.3f}" for b in still[0])
+                + " deg/s" if still is not None else "moving: gyro bias not calibrated")
         self.events.append(f"navigation: {SOURCE_NAMES[self.source]} aligned: roll "
                            f"{math.degrees(phi):.1f} deg, pitch {math.degrees(theta):.1f} deg, "
-                           f"heading {math.degrees(psi):.1f} deg, depth {self._depth:.2f} m")
+                           f"heading {math.degrees(psi):.1f} deg, depth {self._depth:.2f} m, "
+                           f"{gyro}")
 
     def _count(self, source: str, r: Result, t: float) -> Result:
         if r.accepted and r.reason == "velocity-reset":
