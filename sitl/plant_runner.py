@@ -48,7 +48,7 @@ class PlantRunner:
         # sensors see nu half a step late (StepMotion's lag), RK4's pose needs no lag
         self._lag = 0.5 if self._integrator == 0 else 0.0
         self._nu_before = self.nu
-        self.last_step: StepMotion | None = None  # the motion of the newest step, for sensors
+        self._last: tuple[float, Vec, Vec, Vec, Vec, Vec] | None = None
 
     @property
     def t(self) -> float:
@@ -70,7 +70,15 @@ class PlantRunner:
         self.k += 1
         if not finite:
             raise SimulationDiverged(f"state became non-finite at t = {self.t:.2f} s")
-        self.last_step = StepMotion(self.t - self.dt, self.dt, self.eta, self.nu, eta, nu,
-                                    self._nu_before, self._lag)
+        self._last = (self.t - self.dt, self.eta, self.nu, eta, nu, self._nu_before)
         self._nu_before = self.nu
         self.eta, self.nu = eta, nu
+
+    @property
+    def last_step(self) -> StepMotion | None:
+        """The motion of the newest step, as the sensors see it (built when asked: the runs
+        without sensors do not pay for it)."""
+        if self._last is None:
+            return None
+        t0, eta0, nu0, eta1, nu1, nu_before = self._last
+        return StepMotion(t0, self.dt, eta0, nu0, eta1, nu1, nu_before, self._lag)

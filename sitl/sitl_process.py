@@ -188,8 +188,9 @@ class SitlProcess:
                                     *thrust, *NAN6, *NAN6,
                                     *plant.current_ned().tolist()])
             plant.step(thrust)
-            step = plant.last_step
-            if step is not None and (self.sensors is not None or self.fixes is not None):
+            if self.sensors is not None or self.fixes is not None:
+                step = plant.last_step
+                assert step is not None
                 if self.sensors is not None:
                     self.sensors.after_step(step, thrust)
                 if self.fixes is not None:
