@@ -188,8 +188,8 @@ def test_still_gyro_bias_calibrates_at_rest_and_refuses_a_turning_start() -> Non
 def test_alignment_in_motion_keeps_wide_uncorrelated_tilt() -> None:
     """Aligned at rest, the tilt's prior is the accelerometer bias's alias (correlated with
     it); aligned while turning (still=False) the mean specific force held the vehicle's own
-    acceleration: roll and pitch known only to align_moving_tilt_sd (5 deg), not correlated
-    with the bias, and a given gyro bias is taken with its sd."""
+    acceleration and turn: roll and pitch get align_moving_tilt_sd (1 deg) on top of the
+    alias's variance, not correlated with the bias; a given gyro bias is taken with its sd."""
     f = np.array([0.0, 0.0, -9.80665])
     m = field_ned()
     rest, moving = Estimator(SETTINGS), Estimator(SETTINGS)
@@ -198,7 +198,8 @@ def test_alignment_in_motion_keeps_wide_uncorrelated_tilt() -> None:
     moving.align(0.0, f, m, gyro_bias=bias, still=False)
     assert np.any(np.abs(rest.P[DT:DT + 2, DBA:DBA + 3]) > 0.0)
     assert np.all(moving.P[DT:DT + 2, DBA:DBA + 3] == 0.0)
-    assert np.diag(moving.P)[DT:DT + 2] == pytest.approx([math.radians(5.0) ** 2] * 2)
+    extra = np.diag(moving.P)[DT:DT + 2] - np.diag(rest.P)[DT:DT + 2]
+    assert extra == pytest.approx([math.radians(1.0) ** 2] * 2)
     assert moving.x[BG_:BG_ + 3] == pytest.approx(bias[0])
     assert np.diag(moving.P)[DBG:DBG + 3] == pytest.approx([1e-8] * 3)
 

@@ -82,7 +82,8 @@ class EstimatorSettings:
     init_gyro_bias_sd: float = math.radians(0.2)  # rad/s
     init_accel_bias_sd: float = 0.03  # m/s^2
     align_tilt_sd: float = 2.0e-4  # rad, levelling noise of a static alignment besides the bias
-    align_moving_tilt_sd: float = math.radians(5.0)  # rad, roll and pitch aligned in motion
+    align_moving_tilt_sd: float = math.radians(1.0)  # rad, added to roll and pitch aligned
+    # in motion (the vehicle's own acceleration and turn over the window), with the bias's
     align_origin_sd: float = 1.0e-3  # m, horizontal: the alignment's start defines the local
     # origin (p_ned's north and east), so only its depth, the sensor's to find, is uncertain
     # magnetometer: the Earth field at the site, in the units of the samples
@@ -672,9 +673,10 @@ class Estimator:
         atan2(f_x, |f_yz|)), heading from the tilt-compensated mean field, or given; the gyro
         bias and its sd per axis when the start was still (``still_gyro_bias``), else zero
         with the turn-on prior. ``still`` False (the gyros saw the vehicle turn): the mean
-        specific force held the vehicle's own acceleration, so roll and pitch are known only
-        to align_moving_tilt_sd, and not as the accelerometer bias's alias. Returns (phi,
-        theta, psi)."""
+        specific force held the vehicle's own acceleration and turn, so roll and pitch get
+        align_moving_tilt_sd on top of the bias's alias, and are not correlated with the
+        bias (which a first attitude measurement would otherwise move by the whole tilt
+        error). Returns (phi, theta, psi)."""
         f = np.asarray(accel_mean, dtype=float)
         if not _finite(f) or np.linalg.norm(f) < 0.5 * self.s.gravity:
             raise ValueError("alignment needs a finite specific force near 1 g")
@@ -698,14 +700,14 @@ class Estimator:
         # P_thth = J P_bb J^T + the levelling noise, P_thb = J P_bb (not independent, which
         # would claim the combination known better than either).
         s, P = self.s, self._P[0]
+        J = (np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]) / s.gravity) @ rotation(q)
+        Pbb = P[DBA:DBA + 3, DBA:DBA + 3]
+        P[DT:DT + 2, DT:DT + 2] = J @ Pbb @ J.T + s.align_tilt_sd ** 2 * np.eye(2)
         if still:
-            J = (np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]) / s.gravity) @ rotation(q)
-            Pbb = P[DBA:DBA + 3, DBA:DBA + 3]
-            P[DT:DT + 2, DT:DT + 2] = J @ Pbb @ J.T + s.align_tilt_sd ** 2 * np.eye(2)
             P[DT:DT + 2, DBA:DBA + 3] = J @ Pbb
             P[DBA:DBA + 3, DT:DT + 2] = (J @ Pbb).T
         else:
-            P[DT:DT + 2, DT:DT + 2] = s.align_moving_tilt_sd ** 2 * np.eye(2)
+            P[DT:DT + 2, DT:DT + 2] += s.align_moving_tilt_sd ** 2 * np.eye(2)
         P[DP, DP] = P[DP + 1, DP + 1] = s.align_origin_sd ** 2
         if gyro_bias is not None:
             self._X[0][BG_:BG_ + 3] = gyro_bias[0]
