@@ -8,9 +8,10 @@ dt J(eta_k) nu_k, the integral of the interpolated nu delayed by dt / 2, so the 
 rate sensors (IMU, DVL, odometry) see nu(t - dt / 2) and what they integrate to is the pose
 the position and attitude sensors see. Without the lag, the SITL's own gyro integrated to an
 attitude 4.8-5.1 ms ahead of the plant's (correlation 0.99 with the rate, seed 3 under the
-paper's currents). The specific force an
-accelerometer at the body origin measures, in body FRD (Fossen 2011 eq. (14.2) with a flat,
-non-rotating Earth):
+paper's currents).
+
+The specific force an accelerometer at the body origin measures, in body FRD (Fossen 2011
+eq. (14.2) with a flat, non-rotating Earth):
 
     f_b = v_dot + omega x v - R(Theta)^T [0, 0, g]
 

@@ -82,8 +82,8 @@ class EstimatorSettings:
     init_gyro_bias_sd: float = math.radians(0.2)  # rad/s
     init_accel_bias_sd: float = 0.03  # m/s^2
     align_tilt_sd: float = 2.0e-4  # rad, levelling noise of a static alignment besides the bias
-    align_moving_tilt_sd: float = math.radians(1.0)  # rad, added to roll and pitch aligned
-    # in motion (the vehicle's own acceleration and turn over the window), with the bias's
+    align_moving_tilt_sd: float = math.radians(1.0)  # rad, added to the alias's roll and
+    # pitch variance when aligned in motion (the vehicle's own acceleration and turn)
     align_origin_sd: float = 1.0e-3  # m, horizontal: the alignment's start defines the local
     # origin (p_ned's north and east), so only its depth, the sensor's to find, is uncertain
     # magnetometer: the Earth field at the site, in the units of the samples

@@ -7,8 +7,8 @@
   if the two halves of the window agree within ``STILL_TOL``), the mean magnetometer field
   the heading, the depth sensor the depth; the position starts at the origin's x, y. A
   vehicle that turned while aligning (a current moving it) keeps the gyro's turn-on prior and
-  a wide tilt prior. Until then there is no navigation, so nothing that needs it can be
-  armed.
+  a wider tilt prior, not tied to the accelerometer bias. Until then there is no
+  navigation, so nothing that needs it can be armed.
 * NAV_SOURCE 1: IMU, magnetometer, depth, DVL, and USBL fixes when they come.
   NAV_SOURCE 2: IMU and external odometry (motion capture, VIO), depth as well.
 * The noise model: the sensors' parameters (``IMU_*`` bias random walks and turn-on biases,
