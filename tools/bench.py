@@ -6,8 +6,9 @@ functions driven one step at a time from Python as uuv-autopilot and uuv-sitl dr
 cost against the step size, Monte Carlo batches of 1, 10, 100 and 1,000 runs x 100 s (with
 peak memory), ``uuv-sim --runs 1000`` with the printed law and with
 params/saturation-aware.parm, two-process lockstep SITL over the default virtual bus, the
-control latency in real time (navigation frame received -> RawCommand sent) on the INS solution
-and on the onboard estimator (NAV_SOURCE 1: the IMU, magnetometer, depth and DVL in), and the
+control latency in real time (navigation frame received -> RawCommand sent) on the INS solution,
+on the onboard estimator (NAV_SOURCE 1: the IMU, magnetometer, depth and DVL in) and with the
+tilt authority under the paper's currents (params/tilt-authority.parm, seed 6), and the
 estimator's cost per IMU sample (tools/estimator_bench.py: a 100 s helix of simulated sensors,
 everything the filter does divided by the IMU samples; issue 16 bounds it at 0.3 ms).
 """
@@ -31,6 +32,7 @@ from sitl.simulation import simulate, simulate_stepwise
 from tools.estimator_bench import measure as estimator_measure
 
 BIN = Path(sys.executable).parent
+ROOT = Path(__file__).resolve().parents[1]
 
 # the autopilot of the two-process rows: flies the paper's helix from its first sample,
 # no ground station, no parameter file
@@ -118,15 +120,19 @@ def lockstep(repeat: int, duration: float = 100.0, fd: bool = False) -> list[flo
     return speeds
 
 
-def latency(seconds: float = 20.0, estimator: bool = False) -> str:
+def latency(seconds: float = 20.0, estimator: bool = False, params: str | None = None) -> str:
     nav: list[str] = []
     if estimator:  # the sensors' frames and the DVL's TCP reports come in as well
         nav = ["--set", "NAV_SOURCE=1", "--set", f"DVL_PORT={free_tcp_port()}", "--dvl-epoch",
                "0"]
+    plant: list[str] = []
+    if params is not None:  # both processes read the set; the paper's currents make it work
+        nav += ["--params", params]
+        plant = ["--currents", "paper", "--seed", "6"]
     ap = subprocess.Popen([str(BIN / "uuv-autopilot"), *AP_ARGS, *nav], stdout=subprocess.PIPE,
                           text=True)
-    subprocess.run([str(BIN / "uuv-sitl"), "--speedup", "1", "--duration", str(seconds), *nav],
-                   capture_output=True, timeout=seconds * 3 + 30)
+    subprocess.run([str(BIN / "uuv-sitl"), "--speedup", "1", "--duration", str(seconds), *nav,
+                    *plant], capture_output=True, timeout=seconds * 3 + 30)
     ap.terminate()
     out, _ = ap.communicate(timeout=10)
     m = re.search(r"control latency (.*)", out)
@@ -173,9 +179,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"Monte Carlo batch {n:>4} runs x 100 s: {fmt(walls)} = "
               f"{n * 100 / med:,.0f}x real time in total; peak memory {rss:.0f} MiB")
     if not args.quick:
-        root = Path(__file__).resolve().parents[1]
         printed = sim_runs(max(1, r - 1), None)
-        aware = sim_runs(max(1, r - 1), str(root / "params" / "saturation-aware.parm"))
+        aware = sim_runs(max(1, r - 1), str(ROOT / "params" / "saturation-aware.parm"))
         print(f"uuv-sim --runs 1000 (100 s each, paper currents): printed law {fmt(printed)}; "
               f"--params params/saturation-aware.parm {fmt(aware)} "
               f"({statistics.median(aware) / statistics.median(printed):.2f}x the printed law)")
@@ -200,8 +205,11 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"{max(speeds):.1f}]; a lockstep step costs "
               f"{statistics.median(cost[fd]):.1f} in-process steps [{min(cost[fd]):.1f}, "
               f"{max(cost[fd]):.1f}]")
+    tilt = str(ROOT / "params" / "tilt-authority.parm")
     print(f"control latency, real time, nav frame received -> RawCommand sent: {latency()}; "
-          f"on the onboard estimator (NAV_SOURCE 1): {latency(estimator=True)}")
+          f"on the onboard estimator (NAV_SOURCE 1): {latency(estimator=True)}; "
+          f"with params/tilt-authority.parm under the paper's currents (seed 6): "
+          f"{latency(params=tilt)}")
     print(f"onboard estimator (100 s helix of simulated sensors): {estimator_cost(r)}")
     return 0
 
