@@ -25,21 +25,18 @@ wall clock by ``check_health``; limits and controller sanity at every control st
 armed, a problem fires its failsafe (``health.py`` judges and fires, ``failsafe.py`` says what
 each action does). Mode changes and arming that need health are refused with the reason. The
 joystick's buttons act through ``pilot_buttons.py``, the motor test through ``motor_test.py``;
-links read the vehicle through ``status()`` (``status.py``) and command it through methods
-that return None or the reason they refuse.
+each mode's reference comes from ``mode_reference.py``, and GUIDED's setpoints, the speed and
+the pause from ``guided_commands.py``. Links read the vehicle through ``status()``
+(``status.py``) and command it through methods that return None or the reason they refuse.
 """
 
 from __future__ import annotations
-
-import dataclasses
-import math
 
 import numpy as np
 
 from autopilot.core import dynamics as dyn
 from autopilot.core import mission as mi
 from autopilot.core.allocation import thrust_authority
-from autopilot.core.angles import wrap
 from autopilot.core.geodesy import Origin
 from autopilot.core.model import Vec
 from autopilot.core.reference import Reference, ReferenceFn, trajectory
@@ -47,40 +44,31 @@ from autopilot.core.reference_model import ReferenceModel
 from autopilot.vehicle import config
 from autopilot.vehicle.accessories import Accessories
 from autopilot.vehicle.control_loop import ControlLoop, ControlOutput
-from autopilot.vehicle.failsafe import (
-    DISARM,
-    FailsafeSettings,
-    parameter_problems,
-)
-from autopilot.vehicle.guided import GuidedTarget, Setpoint, in_ned, reachable
+from autopilot.vehicle.failsafe import DISARM, FailsafeSettings, parameter_problems
+from autopilot.vehicle.guided import Setpoint
+from autopilot.vehicle.guided_commands import GuidedCommands
 from autopilot.vehicle.health import Health, HealthChecks
 from autopilot.vehicle.joystick import Joystick
 from autopilot.vehicle.mission_runner import MissionRunner, Settings
+from autopilot.vehicle.mode_reference import PILOT_FORCE_MODES, ModeReferences
 from autopilot.vehicle.modes import CLOSED_LOOP, IMPLEMENTED, POSITION_MODES, RTL, Mode
 from autopilot.vehicle.motor_test import MotorTest, MotorTestRunner
 from autopilot.vehicle.nav_health import NavMonitor, nav_status
 from autopilot.vehicle.nav_input import NavSample
 from autopilot.vehicle.navigator import INS, Navigator
 from autopilot.vehicle.param_registry import ParamSet
-from autopilot.vehicle.pilot import (
-    PilotInput,
-    PilotSettings,
-    acro_rates,
-    forces,
-    velocity_command,
-)
+from autopilot.vehicle.pilot import PilotInput, PilotSettings, forces
 from autopilot.vehicle.pilot_buttons import PilotButtons
 from autopilot.vehicle.sensor_input import OdometrySample, PositionSample, Rejection
 from autopilot.vehicle.status import VehicleStatus
 
 N_THRUSTERS = 6
-ACRO_PITCH_MAX = math.radians(80.0)  # the Euler-angle reference is singular at 90 deg
 DISARMED_ONLY = ("NAV_SOURCE",)
-PILOT_FORCE_MODES = (Mode.STABILIZE, Mode.ALT_HOLD, Mode.ACRO)  # the pilot drives translation
 ARM_FORCE_MAGIC = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: skip the checks
 
 
-class Vehicle(HealthChecks, PilotButtons, MotorTestRunner):
+class Vehicle(HealthChecks, PilotButtons, MotorTestRunner, ModeReferences,
+              GuidedCommands):
     def __init__(self, params: ParamSet, controller: str = "antsmc",
                  trajectory_name: str = "hold") -> None:
         self.params = params
@@ -286,59 +274,10 @@ class Vehicle(HealthChecks, PilotButtons, MotorTestRunner):
         self.guided_position(pos, stream=False)
         return None
 
-    # -- setpoints and pilot input ----------------------------------------------------------
-    def guided_position(self, pos: Vec, vel: Vec | None = None, acc: Vec | None = None,
-                        t: float | None = None, stream: bool = False) -> None:
-        nan6 = np.full(6, np.nan)
-        now = self.last_sample.t if self.last_sample is not None else 0.0
-        pos = np.asarray(pos, dtype=float)
-        here = self.last_sample.eta[:3] if self._need_reset and self.last_sample is not None \
-            else self.refmodel.x[:3]
-        v3 = np.full(3, np.nan) if vel is None else np.asarray(vel, dtype=float)[:3]
-        near = not np.isfinite(pos[:3]).all() or not np.isfinite(v3).all() or \
-            float(np.abs(v3).max()) > 1e-3 or \
-            float(np.linalg.norm(pos[:3] - here)) <= self.guided_traj_tol
-        self._attitude_given = False
-        self.setpoint = Setpoint(pos, nan6 if vel is None else np.asarray(vel, dtype=float),
-                                 nan6 if acc is None else np.asarray(acc, dtype=float),
-                                 now if t is None else t, stream and near, near)
-        self._traj = None
-
+    # -- status -----------------------------------------------------------------------------
     @property
     def escs_reporting(self) -> bool:
         return self.health.escs_ok
-
-    def accepts_setpoints(self) -> bool:
-        """GUIDED with navigation: ArduSub and PX4 ignore setpoints outside GUIDED/OFFBOARD."""
-        return self.mode == Mode.GUIDED and self.last_sample is not None
-
-    def reachable(self, x: float, y: float, z: float) -> str | None:
-        return reachable(x, y, z, self.params["MIS_MAX_DIST"])
-
-    def guided_target(self, target: GuidedTarget) -> str | None:
-        """A GUIDED target (``guided.py``); the reason when refused. Ignored outside GUIDED."""
-        if not self.accepts_setpoints():
-            return None
-        assert self.last_sample is not None
-        got = in_ned(target, self.last_sample.eta, self.params["MIS_MAX_DIST"])
-        if isinstance(got, str):
-            return got
-        p6, v6, a6 = got
-        stream = bool(np.isfinite(target.vel).any() or np.isfinite(target.acc).any())
-        self.guided_position(p6, v6, a6, t=target.t, stream=stream)
-        return None
-
-    def guided_attitude(self, phi: float, theta: float, psi: float) -> None:
-        """SET_ATTITUDE_TARGET: this attitude, the position target kept. Ignored outside
-        GUIDED."""
-        if not self.accepts_setpoints():
-            return
-        sp = self.setpoint
-        target = self.refmodel.x.copy() if sp is None else \
-            np.where(np.isfinite(sp.pos), sp.pos, self.refmodel.x)
-        target[3:] = (phi, theta, psi)
-        self.guided_position(target)
-        self._attitude_given = True  # the tilt authority keeps off this attitude
 
     def status(self) -> VehicleStatus:
         """The snapshot telemetry reads (``status.py``)."""
@@ -383,7 +322,7 @@ class Vehicle(HealthChecks, PilotButtons, MotorTestRunner):
         """The pose the reference model is taking the vehicle to (hold, GUIDED, POSHOLD)."""
         return self._target.copy()
 
-    # -- commands (ArduSub's semantics) -----------------------------------------------------
+    # -- commands (ArduSub's semantics; GUIDED's, the speed and the pause: guided_commands.py)
     def set_home(self, home_ned: Vec | None = None) -> str | None:
         """DO_SET_HOME: ``home_ned`` (x, y, z), or the current position when None."""
         if home_ned is None:
@@ -393,62 +332,6 @@ class Vehicle(HealthChecks, PilotButtons, MotorTestRunner):
         home = np.array(home_ned, dtype=float)
         self.mission.home = home.copy()  # where a mission's RETURN_TO_LAUNCH goes
         self._set_home(home)
-        return None
-
-    def guided_yaw(self, angle_deg: float, direction: float, relative: bool) -> str | None:
-        """CONDITION_YAW in GUIDED: absolute heading (deg, 0 north, clockwise), or an offset
-        of the held heading (``direction`` -1 anticlockwise, +1 or 0 clockwise); the position
-        target is kept. Reached through the reference model (rate bound REF_WMAX)."""
-        if self.mode != Mode.GUIDED:
-            return "only in GUIDED"
-        psi = self._target[5] + math.radians(angle_deg) * (-1.0 if direction < 0 else 1.0) \
-            if relative else math.radians(angle_deg)
-        psi = wrap(psi)
-        sp = self.setpoint
-        keep = self._target[:3] if sp is None or sp.stream else \
-            np.where(np.isfinite(sp.pos[:3]), sp.pos[:3], self._target[:3])
-        self.guided_position(np.array([*keep, math.nan, math.nan, psi]))
-        return None
-
-    def change_speed(self, speed: float) -> str | None:
-        """DO_CHANGE_SPEED: horizontal speed of AUTO legs (from the next leg) and of GUIDED
-        position targets (the reference model's x, y velocity limit), as ArduSub's WPNAV
-        speed; -2 goes back to MIS_SPEED and REF_VMAX."""
-        base = config.reference_model_gains(self.params)
-        if speed == -2:
-            self.mission.speed = self.mission.settings.speed
-            self.refmodel.gains = base
-            return None
-        if not (math.isfinite(speed) and 0.0 < speed <= 5.0):
-            return f"speed {speed:g} m/s is not in (0, 5]"
-        self.mission.speed = speed
-        v_max = base.v_max.copy()
-        v_max[:2] = speed
-        self.refmodel.gains = dataclasses.replace(base, v_max=v_max)
-        return None
-
-    def pause(self, paused: bool) -> str | None:
-        """DO_PAUSE_CONTINUE in AUTO or GUIDED: pause brakes (within REF_AMAX) and holds where
-        it stops; continue resumes the current mission item, or the GUIDED target."""
-        if self.mode not in (Mode.AUTO, Mode.GUIDED):
-            return f"nothing to pause in {self.mode.name}"
-        if paused == self.paused:
-            return None
-        self.paused = paused
-        ref = self.last_ref
-        if paused:
-            if ref is not None:  # brake from where the reference is, without a jump
-                self.refmodel.follow(ref)
-                self._resume_target = self._target.copy()
-                self._target = ref.eta.copy()
-            self._stick_moving[:] = True
-            self.events.append(f"{self.mode.name} paused")
-        else:
-            if self.mode == Mode.AUTO:
-                self.mission.pause()  # the current item starts again from here
-            else:
-                self._target = self._resume_target
-            self.events.append(f"{self.mode.name} continued")
         return None
 
     def on_position_input(self, sample: PositionSample | OdometrySample | Rejection
@@ -540,46 +423,12 @@ class Vehicle(HealthChecks, PilotButtons, MotorTestRunner):
             self.last_output, self.last_ref = None, None
             self.last_thrust = thrust
             return None
-        override: dict[int, float] = {}
-        if self.mode in PILOT_FORCE_MODES:
-            if self.mode == Mode.ACRO:
-                ref = self._acro_step(pilot, dt)
-            elif self.mode == Mode.ALT_HOLD:
-                self._target[5] += dt * fr * self.man_yaw_rate
-                ref = self._stick_step(pilot, eta, dt, horizontal=False)
-            else:
-                self._target[5] += dt * fr * self.man_yaw_rate
-                ref = self.refmodel.step(self._target, dt)
-            free = (0, 1) if self.mode == Mode.ALT_HOLD else (0, 1, 2)
-            x, v = ref.eta.copy(), ref.eta_dot.copy()
-            assert eta_dot is not None
-            for i in free:  # translation left to the pilot: no error on these axes
-                x[i], v[i] = eta[i], eta_dot[i]
-                self.refmodel.set_axis(i, float(eta[i]))
-                override[i] = (fx, fy, fz)[i] * gain[i]
-            ref = Reference(x, v, np.where(np.isin(np.arange(6), free), 0.0, ref.eta_ddot))
-        elif self.mode == Mode.SURFACE:
-            self._target[2] = 0.0
-            ref = self.refmodel.step(self._target, dt)
-            if eta[2] <= self.surf_depth and not self._surfaced:
-                self._surfaced = True
-                self.events.append("surfaced: thrust off")
-            if self._surfaced:
-                self.last_output, self.last_ref = None, ref
-                self.last_thrust = np.zeros(N_THRUSTERS)
-                return None
-        elif self.paused:  # AUTO or GUIDED, DO_PAUSE_CONTINUE: brake, then hold
-            ref = self._stick_step(PilotInput(), eta, dt, horizontal=True)
-        elif self.mode == Mode.GUIDED:
-            ref = self._guided_reference(s, dt)
-        elif self.mode == Mode.AUTO:
-            ref = self.mission.step(s.t, eta)
-            if self.mission.thrust_off:  # NAV_LAND done: floating at the surface
-                self.last_output, self.last_ref = None, ref
-                self.last_thrust = np.zeros(N_THRUSTERS)
-                return None
-        else:  # POSHOLD
-            ref = self._stick_step(pilot, eta, dt, horizontal=True)
+        ref, override, thrust_off = self._mode_reference(s.t, eta, eta_dot, pilot, dt,
+                                                         (fx, fy, fz, fr), gain)
+        if thrust_off:  # surfaced, or NAV_LAND done: floating at the surface
+            self.last_output, self.last_ref = None, ref
+            self.last_thrust = np.zeros(N_THRUSTERS)
+            return None
         heading_free = self._heading_free()
         self.loop.allow_tilt(self._tilt_allowed())
         out = self.loop.step_ref(s.t, eta, nu, ref, override or None, heading_free=heading_free)
@@ -593,99 +442,6 @@ class Vehicle(HealthChecks, PilotButtons, MotorTestRunner):
         self.last_output, self.last_ref = out, out.ref  # out.ref: with the loop's heading
         self.last_thrust = out.thrust
         return out
-
-    def _acro_step(self, pilot: PilotInput, dt: float) -> Reference:
-        """ACRO's attitude reference: the body-rate reference slews to the sticks' rates within
-        REF_DWMAX (so the controller never sees a rate step), and the attitude target moves at
-        the Euler rates it gives, eta_2_dot = T(eta_2) omega (eq. (3)). Translation is the
-        pilot's (the caller frees x, y, z)."""
-        cmd = np.array(acro_rates(pilot, self.pilot_settings))
-        step = np.clip(cmd - self._acro_w, -self.acro_accel * dt, self.acro_accel * dt)
-        self._acro_w = self._acro_w + step
-        tr = dyn.trig(self._target)  # of the attitude target
-        att_dot = np.array(dyn.euler_rates(tr, *self._acro_w))
-        att = self._target[3:6] + dt * att_dot
-        att[1] = min(max(att[1], -ACRO_PITCH_MAX), ACRO_PITCH_MAX)
-        att[0], att[2] = wrap(att[0]), wrap(att[2])
-        self._target[3:6] = att
-        x, v, a = self._target.copy(), np.zeros(6), np.zeros(6)
-        v[3:] = att_dot
-        if dt > 0:
-            a[3:] = dyn.euler_rates(tr, *(step / dt))
-        return Reference(x, v, a)
-
-    def _stick_step(self, pilot: PilotInput, eta: Vec, dt: float, horizontal: bool
-                    ) -> Reference:
-        """Reference-model step toward the held pose, at the sticks' velocities on the axes
-        they move. An axis whose stick returns to neutral brakes (velocity 0, within the
-        acceleration limit) and is held where it stops, so it does not overshoot and come
-        back; rising stops at the surface."""
-        v = velocity_command(pilot, float(eta[5]), self.pilot_settings, horizontal)
-        asked = np.isfinite(v)
-        rm = self.refmodel
-        braking = self._stick_moving & ~asked & (np.abs(rm.v) > 1e-3)
-        v[braking] = 0.0
-        if asked[2] and v[2] < 0.0:  # rising: slow down in time to stop at the surface
-            depth = float(rm.x[2])
-            v[2] = max(v[2], -math.sqrt(2.0 * rm.gains.a_max[2] * depth)) if depth > 0.0 \
-                else np.nan
-        self._stick_moving = np.isfinite(v)
-        ref = rm.step(self._target, dt, v if self._stick_moving.any() else None)
-        self._target = np.where(self._stick_moving, ref.eta, self._target)
-        self._target[2] = max(self._target[2], 0.0)  # never above the surface
-        return ref
-
-    def _heading_free(self) -> bool:
-        """Nobody set the heading: an AUTO leg without a yaw of its own, or a GUIDED setpoint
-        (position or velocity) that gives neither yaw nor yaw rate. GUID_CUR_HDG acts there."""
-        if self.paused:
-            return False
-        if self.mode == Mode.AUTO:
-            return self.mission.heading_free
-        sp = self.setpoint
-        return (self.mode == Mode.GUIDED and self._traj is None and sp is not None
-                and not math.isfinite(sp.pos[5]) and not math.isfinite(sp.vel[5]))
-
-    def _guided_reference(self, s: NavSample, dt: float) -> Reference:
-        if self._traj is not None:
-            return self._traj(s.t - self._traj_t0)
-        sp = self.setpoint
-        if sp is not None and sp.stream and s.t - sp.t > self.guided_timeout:
-            self.events.append(f"GUIDED: setpoint stream lost for {self.guided_timeout:g} s: "
-                               "holding the pose")
-            # stop (velocity 0 through the reference model) and hold where the stop ends
-            nan3 = np.full(3, np.nan)
-            stop = np.concatenate([np.zeros(3), nan3])
-            self.setpoint = sp = Setpoint(np.concatenate([nan3, self._target[3:]]), stop,
-                                          np.full(6, np.nan), s.t, stream=False)
-        if sp is None:
-            return self.refmodel.step(self._target, dt)
-        if sp.direct:
-            tau = s.t - sp.t
-            acc = np.nan_to_num(sp.acc)
-            vel = np.where(np.isfinite(sp.vel), sp.vel, 0.0)
-            pos = np.where(np.isfinite(sp.pos), sp.pos, self.refmodel.x)
-            x = pos + vel * tau + 0.5 * acc * tau * tau
-            v = vel + acc * tau
-            # attitude axes not given: keep the reference model's values (level, held yaw)
-            rm = self.refmodel.step(np.where(np.isfinite(sp.pos), sp.pos, self._target), dt)
-            given = np.isfinite(sp.pos) & np.isfinite(sp.vel)
-            ref = Reference(np.where(given, x, rm.eta), np.where(given, v, rm.eta_dot),
-                            np.where(given, acc, rm.eta_ddot))
-            self.refmodel.follow(ref)
-            return ref
-        target = np.where(np.isfinite(sp.pos), sp.pos, self._target)
-        if np.isfinite(sp.pos).any():
-            self._target = target
-        if not sp.near:  # a far target: its velocity is where it ends, not how to get there
-            return self.refmodel.step(target, dt)
-        v_target = np.where(np.isfinite(sp.vel), sp.vel, np.nan)
-        if np.isfinite(v_target).any():
-            ref = self.refmodel.step(target, dt, v_target)
-            moving = np.isfinite(v_target)
-            self._target = np.where(moving, ref.eta, self._target)
-            return ref
-        return self.refmodel.step(target, dt)
 
     def take_events(self) -> list[str]:
         ev, self.events = self.events + self.mission.take_events(), []
