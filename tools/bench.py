@@ -121,17 +121,17 @@ def lockstep(repeat: int, duration: float = 100.0, fd: bool = False) -> list[flo
 
 
 def latency(seconds: float = 20.0, estimator: bool = False, params: str | None = None) -> str:
-    nav: list[str] = []
+    both: list[str] = []  # arguments for both processes
     if estimator:  # the sensors' frames and the DVL's TCP reports come in as well
-        nav = ["--set", "NAV_SOURCE=1", "--set", f"DVL_PORT={free_tcp_port()}", "--dvl-epoch",
-               "0"]
+        both = ["--set", "NAV_SOURCE=1", "--set", f"DVL_PORT={free_tcp_port()}", "--dvl-epoch",
+                "0"]
     plant: list[str] = []
     if params is not None:  # both processes read the set; the paper's currents make it work
-        nav += ["--params", params]
+        both += ["--params", params]
         plant = ["--currents", "paper", "--seed", "6"]
-    ap = subprocess.Popen([str(BIN / "uuv-autopilot"), *AP_ARGS, *nav], stdout=subprocess.PIPE,
+    ap = subprocess.Popen([str(BIN / "uuv-autopilot"), *AP_ARGS, *both], stdout=subprocess.PIPE,
                           text=True)
-    subprocess.run([str(BIN / "uuv-sitl"), "--speedup", "1", "--duration", str(seconds), *nav,
+    subprocess.run([str(BIN / "uuv-sitl"), "--speedup", "1", "--duration", str(seconds), *both,
                     *plant], capture_output=True, timeout=seconds * 3 + 30)
     ap.terminate()
     out, _ = ap.communicate(timeout=10)
