@@ -215,7 +215,11 @@ def test_esc_timeout_stops_thrust_when_the_autopilot_dies(procs: list[Proc],
     ap = autopilot(procs, "--arm-on-start", "--trajectory", "paper-helix")
     s = sitl(procs, "--speedup", "1", "--duration", "3", "--currents", "off",
              "--log", str(tmp_path / "sitl.csv"))
-    time.sleep(1.5)
+    # Kill once the vehicle is armed and has flown a while, not after a fixed wall time: on a
+    # slow host the SITL's start can take most of a fixed 1.5 s, and a kill before the first
+    # thrust command leaves nothing to time out.
+    ap.wait_for("ESC status healthy")  # armed, and the SITL's ESCs answer its commands
+    time.sleep(0.5)
     ap.kill()
     assert s.wait(30) == 0
     rep = report(s)
