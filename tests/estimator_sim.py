@@ -10,8 +10,9 @@ known noise, drawn from one seeded generator:
   prior (init_*_bias_sd) and a bias random walk (the settings' densities);
 * depth at 10 Hz, sigma 1 cm; magnetometer at 50 Hz, each component sigma 0.005 G on a
   0.5 G field (inclination 60 deg, declination 5 deg), plus a white heading disturbance of
-  mag_heading_sd (1 deg) about the vertical; DVL at 5 Hz, sigma 1 cm/s per axis, latency
-  0.2 s; position fixes (when asked) at 1 Hz, sigma 0.3 m, latency 0.5 s.
+  mag_heading_sd about the vertical (0 by default since session 12; 1 deg before); DVL at
+  5 Hz, sigma 1 cm/s per axis, latency 0.2 s; position fixes (when asked) at 1 Hz, sigma
+  0.3 m, latency 0.5 s.
 
 The filter's settings are the sensors' true noise (a matched filter), so consistency is the
 claim under test. Events are delivered in the order of arrival (time of validity + latency).

@@ -49,13 +49,14 @@ def test_helix_flown_on_the_vehicles_own_sensors(tmp_path: Path, figure) -> None
     measured on the true pose (the SITL's log) and the estimate (the autopilot's):
 
     * true position RMSE after 20 s <= 0.25 m (measured 0.007 m at the defaults of session
-      10, 0.038 m at EKF_ACC_NSE 0.03) and depth RMSE <= 3 cm (1.3 mm);
-    * horizontal drift of the estimate <= 1 % of the distance travelled (measured 0.01 %);
+      12, as at session 10's; 0.038 m at EKF_ACC_NSE 0.03) and depth RMSE <= 3 cm (1.3 mm);
+    * horizontal drift of the estimate <= 1 % of the distance travelled (measured 0.02 %);
     * the estimate tracks its own reference within 2 cm RMSE (measured 1.6 mm, worst axis);
     * chattering (max |T_i[k+1] - T_i[k]| after 20 s) <= 2 N per step: the controller flies on
       the output predictor (docs/estimator.md), so the DVL's and the magnetometer's updates
       reach it as ramps over 0.5 s and the gyro noise through a 10 Hz low-pass; on the
-      filter's own state it was 9.1 N (each DVL update a velocity step); measured 0.62 N.
+      filter's own state it was 9.1 N (each DVL update a velocity step); measured 0.71 N
+      (0.62 N at session 10's process noise, 1.5 and 2 times the datasheet's).
     """
     proc = run_cli("uuv-stack", "--speedup", "0", "--duration", "100", "--currents", "off",
                    "--set", "NAV_SOURCE=1", "--set", "SIM_INTEG=1", "--arm-on-start",
@@ -125,9 +126,10 @@ def test_helix_on_sensors_in_process(figure) -> None:
     """The lockstep test's flight in process (sitl/onboard_nav.py), seeds 1 and 2, each seed a
     new draw of every sensor's noise and turn-on biases. Same bounds (issue 16): true
     position RMSE after 20 s <= 0.25 m (measured 0.007 and 0.011 m), depth RMSE <= 3 cm
-    (1.3, 1.7 mm), drift <= 1 % (0.01, 0.02 %), the estimate to its reference <= 2 cm (1.6,
-    1.5 mm), chattering <= 2 N per step (0.62 N both; 8.9 and 9.7 N on the filter's own state,
-    at EKF_ACC_NSE 0.03). The true error is almost all estimation error."""
+    (1.3, 1.8 mm), drift <= 1 % (0.02, 0.02 %), the estimate to its reference <= 2 cm (1.6,
+    1.6 mm), chattering <= 2 N per step (0.71 and 0.63 N; 0.62 N both at session 10's process
+    noise; 8.9 and 9.7 N on the filter's own state, at EKF_ACC_NSE 0.03). The true error is
+    almost all estimation error."""
     for seed in (1, 2):
         r, nav = simulate_on_sensors(sensor_params(seed), 100.0)
         f = helix_figures(r)
@@ -260,10 +262,12 @@ def test_dvl_start_drifting_in_the_paper_currents(figure) -> None:
     against the vehicle's true track less its position at the alignment (the filter's
     origin: the 1 s of alignment drifted it 0.14 m), and its own horizontal sd (RMS of each):
 
-    * the defaults (EKF_ACC_NSE 0.001 / EKF_GYR_NSE 1e-4, where the consistency with the
-      currents off is met, docs/estimator.md): 0.124 m against 0.123 m, no DVL report
-      gated; before, the filter diverged (91 m against its 1.4 m, 264 of 289 reports gated);
-    * the previous defaults, 0.03 / 0.001: 0.098 m against 0.163 m (before: 0.052 m against
+    * the defaults (EKF_ACC_NSE 6.865e-4 / EKF_GYR_NSE 4.887e-5, the datasheet's, since
+      session 12, docs/estimator.md): 0.140 m against 0.108 m, no DVL report gated (0.124 m
+      against 0.123 m at session 10's 0.001 / 1e-4); before the fixes of session 10, the
+      filter diverged (91 m against its 1.4 m, 264 of 289 reports gated);
+    * the defaults until session 10, 0.03 / 0.001: 0.111 m against 0.162 m (0.098 m against
+      0.163 m before session 12's magnetometer Jacobian; before session 10: 0.052 m against
       0.041 m);
 
     asserted: the error within 2 sd, at most 5 reports gated."""

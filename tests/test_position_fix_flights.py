@@ -38,11 +38,11 @@ def tracking_rmse(si: dict, ap: dict) -> float:  # type: ignore[type-arg]
 def test_usbl_fixes_bound_the_horizontal_error(tmp_path: Path, figure) -> None:
     """NAV_SOURCE 1 with the USBL on (1 Hz, 0.3 m noise, 0.5 s latency, as GPS_INPUT), the
     plant on RK4 as in the sensor flight of test_nav_source.py (why: its docstring): the
-    horizontal estimation error is at most 0.2 m RMSE (measured 0.007 m at the defaults of
-    session 10; 0.015 m at EKF_ACC_NSE 0.03, 0.10 m before the thrusters' field was
-    compensated) and bounded: its RMSE over 75-100 s exceeds that over 50-75 s by at most
-    what the fixes can resolve, the standard error of the mean of a window's 25 fixes, 0.3 /
-    sqrt(25) = 0.06 m (measured 0.004 -> 0.008 m). A relative bound
+    horizontal estimation error is at most 0.2 m RMSE (measured 0.008 m at the defaults of
+    session 12, 0.007 m at session 10's; 0.015 m at EKF_ACC_NSE 0.03, 0.10 m before the
+    thrusters' field was compensated) and bounded: its RMSE over 75-100 s exceeds that over
+    50-75 s by at most what the fixes can resolve, the standard error of the mean of a
+    window's 25 fixes, 0.3 / sqrt(25) = 0.06 m (measured 0.004 -> 0.010 m). A relative bound
     is no test at this size: a few millimetres of wander are tens of per cent."""
     si, ap, out = fly(tmp_path, 100.0, "NAV_SOURCE=1", "USBL_ENABLE=1", "SIM_INTEG=1")
     assert "USBL fixes 99" in out  # one a second, the first after its 0.5 s latency
@@ -65,9 +65,10 @@ def test_motion_capture_odometry_flies_within_three_times_the_ideal_state(
         tmp_path: Path, figure) -> None:
     """NAV_SOURCE 2: the IMU, magnetometer and depth on CAN and motion capture ODOMETRY at 50 Hz
     (1 mm, 2 mrad, 10 ms latency). The estimation error is at most 1 cm RMSE per position axis
-    (measured 0.79/1.56/3.56 mm x/y/z, the output the controller flies on) and the true pose
+    (measured 0.84/1.59/3.54 mm x/y/z, the output the controller flies on) and the true pose
     tracks the reference within 3x the RMSE of the same flight on the ideal state (NAV_SOURCE
-    0, the INS solution): measured 1.93 mm against 1.39 mm (2.11 mm at EKF_ACC_NSE 0.03; 3.95
+    0, the INS solution): measured 1.97 mm against 1.39 mm (1.93 mm at session 10's process
+    noise, 2.11 mm at EKF_ACC_NSE 0.03; 3.95
     mm before the output predictor's integral action, 1.18 mm before the output predictor).
     Both on the paper's plant (forward Euler, ERRATA 13), whose ideal-state figure that is: on
     RK4 the ideal state tracks to 0.03 mm, thirty times below the motion capture's own 1 mm

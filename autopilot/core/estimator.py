@@ -95,7 +95,8 @@ class EstimatorSettings:
     mag_strength: float = 0.5  # field magnitude (e.g. gauss); <= 0: no magnitude check
     mag_strength_tol: float = 0.3  # relative deviation of |B| beyond which a sample is rejected
     mag_inclination_tol: float = math.radians(15.0)  # rad
-    mag_heading_sd: float = math.radians(1.0)  # rad, added to the noise (soft iron, thrusters)
+    mag_heading_sd: float = 0.0  # rad, white heading noise added to the sensor's: an
+    # allowance for soft iron or a compensation residue (the SITL simulates neither)
     dvl_offset_body: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m, DVL lever arm FRD
     dvl_max_speed: float = 5.0  # m/s, faster is absurd for this vehicle
     depth_min: float = -2.0  # m, shallower (above the surface) is absurd
@@ -618,6 +619,10 @@ class Estimator:
                             s.gyro_bias_rw ** 2, s.accel_bias_rw ** 2, s.current_mu,
                             2.0 * s.current_mu * s.current_sd ** 2])
         self._lever = np.array(s.dvl_offset_body, dtype=float)
+        ci = math.cos(s.mag_inclination)
+        self._field_ned = np.array([ci * math.cos(s.mag_declination),
+                                    ci * math.sin(s.mag_declination),
+                                    math.sin(s.mag_inclination)])  # the site's field, unit
         self._gates = {Kind.DEPTH: s.gate_depth, Kind.MAG: s.gate_mag, Kind.DVL: s.gate_dvl,
                        Kind.DVL_WATER: s.gate_dvl, Kind.POSITION: s.gate_position,
                        Kind.ODOMETRY: s.gate_odometry}
@@ -919,15 +924,18 @@ class Estimator:
             # m_b = R^T (I - [dth]x) B, B = R m_b in NED, so h = R_z^T (B + [B]x dth) and
             # d psi_m / d dth = -(h_x d_y - h_y d_x) / |h_xy|^2 with d = R_z^T [B]x: 1 for the
             # heading, and the tilt terms (tan(inclination) large) that make the tilt error
-            # part of the innovation's variance.
+            # part of the innovation's variance. H is taken at the site's field (the
+            # settings' direction), not at the sample's: the sample's noise moves the tilt
+            # terms by as much as it moves the innovation, and the product of the two,
+            # through the tilt's correlations, is a bias of the second order in the noise.
             psi = math.atan2(R[1, 0], R[0, 0])
             cp, sp = math.cos(psi), math.sin(psi)
             Rz = np.array([[cp, -sp, 0.0], [sp, cp, 0.0], [0.0, 0.0, 1.0]])
-            B = R @ m.z
-            h = Rz.T @ B
-            d = Rz.T @ skew(B)
+            h = Rz.T @ (R @ m.z)
+            hs = Rz.T @ self._field_ned
+            d = Rz.T @ skew(self._field_ned)
             H = np.zeros((1, n))
-            H[0, DT:DT + 3] = -(h[0] * d[1] - h[1] * d[0]) / (h[0] ** 2 + h[1] ** 2)
+            H[0, DT:DT + 3] = -(hs[0] * d[1] - hs[1] * d[0]) / (hs[0] ** 2 + hs[1] ** 2)
             psi_m = self.s.mag_declination - math.atan2(h[1], h[0])
             # heading only: no gain on roll and pitch, nor on the accelerometer bias (with
             # gravity the tilt's alias): a Schmidt (consider) update for those states

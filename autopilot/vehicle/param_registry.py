@@ -162,13 +162,14 @@ def _sensors() -> list[ParamDef]:
         # IMU: ICM-42688-P datasheet (TDK InvenSense): gyro noise 0.0028 deg/s/rtHz,
         # ZRO +-0.5 deg/s; accel noise 70 ug/rtHz, zero-g offset +-20 mg. Bias random walks
         # are not in datasheets: Allan-variance orders of consumer MEMS.
-        # the filter's process noise (ArduPilot's EK3_ACC_P_NSE / EK3_GYRO_P_NSE): about 1.5
-        # and 2 times the datasheet white noise, a margin for what the filter does not model
-        # (vibration, scale factor, the float32 integrals); chosen by the consistency sweep
-        # currents off, checked on hold-out seeds and under the paper's currents with both
-        # plant integrators (docs/estimator.md, "Consistency on x, y, z, u, v")
-        _p("EKF_ACC_NSE", 0.001, 1e-4, 1.0, "m/s^2/rtHz", "accelerometer process noise density"),
-        _p("EKF_GYR_NSE", 0.0001, 1e-5, 0.1, "rad/s/rtHz", "gyro process noise density"),
+        # the filter's process noise (ArduPilot's EK3_ACC_P_NSE / EK3_GYRO_P_NSE): the
+        # datasheet's white noise, which is all the SITL's IMU has (normalised errors of u, v,
+        # w 0.97-1.07 over seeds 1-40; at 1.5 and 2 times, session 10's margin, 0.72-0.80:
+        # docs/estimator.md, "Consistency on the vehicle's path"). A vehicle with vibration
+        # or scale-factor errors raises them.
+        _p("EKF_ACC_NSE", 6.865e-4, 1e-4, 1.0, "m/s^2/rtHz",
+           "accelerometer process noise density"),
+        _p("EKF_GYR_NSE", 4.887e-5, 1e-5, 0.1, "rad/s/rtHz", "gyro process noise density"),
         _p("IMU_RATE", 200.0, 10.0, 1000.0, "Hz", "sample rate of ahrs.RawIMU"),
         _p("IMU_GYR_NSD", 4.887e-5, 0.0, 0.1, "rad/s/rtHz", "gyro white noise density "
            "(per sample: x sqrt(IMU_RATE))"),
