@@ -164,8 +164,8 @@ def _sensors() -> list[ParamDef]:
         # are not in datasheets: Allan-variance orders of consumer MEMS.
         # the filter's process noise (ArduPilot's EK3_ACC_P_NSE / EK3_GYRO_P_NSE): the
         # datasheet's white noise, which is all the SITL's IMU has (normalised errors of u, v,
-        # w 0.97-1.07 over seeds 1-40; at 1.5 and 2 times, session 10's margin, 0.72-0.80:
-        # docs/estimator.md, "Consistency on the vehicle's path"). A vehicle with vibration
+        # w 0.97-1.07 over seeds 1-80; at 1.5 and 2 times, session 10's margin, 0.72-0.80:
+        # docs/estimator.md, session 12). A vehicle with vibration
         # or scale-factor errors raises them.
         _p("EKF_ACC_NSE", 6.865e-4, 1e-4, 1.0, "m/s^2/rtHz",
            "accelerometer process noise density"),
