@@ -58,8 +58,12 @@ def test_helix_flown_on_the_vehicles_own_sensors(tmp_path: Path, figure) -> None
       filter's own state it was 9.1 N (each DVL update a velocity step); measured 0.71 N
       (0.62 N at session 10's process noise, 1.5 and 2 times the datasheet's).
     """
+    # its own DVL port, as the other DVL tests have: the default one may still be held by
+    # another stack. A clean-clone run failed here once with exit code 2, which is what the
+    # SITL gives when it cannot serve its DVL port (the cause is not proven)
     proc = run_cli("uuv-stack", "--speedup", "0", "--duration", "100", "--currents", "off",
-                   "--set", "NAV_SOURCE=1", "--set", "SIM_INTEG=1", "--arm-on-start",
+                   "--set", "NAV_SOURCE=1", "--set", "SIM_INTEG=1",
+                   "--set", f"DVL_PORT={free_tcp_port()}", "--arm-on-start",
                    "--trajectory", "paper-helix", "--log-dir", str(tmp_path),
                    "--state-dir", str(tmp_path / "state"), "--mavlink",
                    f"udpout:127.0.0.1:{free_udp_port()}", timeout=300)
