@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from autopilot.core.angles import wrap
+from autopilot.core.geodesy import Origin, ned_from_geodetic
 from autopilot.core.model import Vec
 from autopilot.core.reference import Reference, ReferenceFn
 from autopilot.core.reference_model import ReferenceModel
@@ -23,6 +24,10 @@ from autopilot.vehicle.modes import Mode
 from autopilot.vehicle.nav_input import NavSample
 from autopilot.vehicle.param_registry import ParamSet
 
+NO_NAVIGATION = "no navigation yet"
+"""The reason a command that needs the vehicle's position is refused before navigation is up:
+a link says "try later" (MAVLink's TEMPORARILY_REJECTED), not "never"."""
+
 
 class GuidedCommands:
     """What ``Vehicle`` provides to these methods."""
@@ -30,6 +35,7 @@ class GuidedCommands:
     mode: Mode
     paused: bool
     params: ParamSet
+    origin: Origin
     mission: MissionRunner
     refmodel: ReferenceModel
     setpoint: Setpoint | None
@@ -60,6 +66,38 @@ class GuidedCommands:
                                  nan6 if acc is None else np.asarray(acc, dtype=float),
                                  now if t is None else t, stream and near, near)
         self._traj = None
+
+    def set_mode(self, mode: Mode | str) -> str | None:
+        raise NotImplementedError
+
+    def reposition(self, lat: float, lon: float, alt: float, relative: bool,
+                   yaw_deg: float) -> str | None:
+        """DO_REPOSITION, ArduSub's semantics: go to (lat, lon) in degrees and the altitude
+        (from the surface if ``relative``, else AMSL) in GUIDED, switching to it; NaN keeps
+        that coordinate, or the heading flown. Everything is checked before the mode
+        changes, so a refused command leaves the vehicle as it was."""
+        s = self.last_sample
+        if s is None:
+            return NO_NAVIGATION
+        if any(math.isinf(x) for x in (lat, lon, alt, yaw_deg)):
+            return "infinite field"
+        if abs(lat) > 90 or abs(lon) > 180:
+            return f"lat/lon {lat:g}/{lon:g} out of range"
+        x, y, z = s.eta[0], s.eta[1], s.eta[2]
+        if lat == lat and lon == lon:
+            x, y, _ = ned_from_geodetic(self.origin, math.radians(lat), math.radians(lon), 0.0)
+        if alt == alt:
+            z = -alt if relative else self.origin.alt - alt
+        why = self.reachable(x, y, z)
+        if why is not None:
+            return why
+        if self.mode != Mode.GUIDED:
+            why = self.set_mode(Mode.GUIDED)
+            if why is not None:
+                return why
+        yaw = math.radians(yaw_deg) if yaw_deg == yaw_deg else s.eta[5]
+        self.guided_position(np.array([x, y, z, 0.0, 0.0, yaw]))
+        return None
 
     def accepts_setpoints(self) -> bool:
         """GUIDED with navigation: ArduSub and PX4 ignore setpoints outside GUIDED/OFFBOARD."""

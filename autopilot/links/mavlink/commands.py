@@ -22,6 +22,7 @@ from autopilot.links.mavlink.params import ParamService
 from autopilot.links.mavlink.standard_modes import BY_STANDARD, available_modes
 from autopilot.links.mavlink.standard_modes import monitor as modes_monitor
 from autopilot.links.mavlink.telemetry import Telemetry
+from autopilot.vehicle.guided_commands import NO_NAVIGATION
 from autopilot.vehicle.modes import Mode, ModeRequestError, decode_do_set_mode
 from autopilot.vehicle.vehicle import ARM_FORCE_MAGIC, Vehicle
 
@@ -147,18 +148,10 @@ class Commands:
         return m.MAV_RESULT_UNSUPPORTED, None
 
     def _reposition(self, p: list[float], msg: Any) -> tuple[int, str | None]:
-        """DO_REPOSITION: go to lat/lon/alt (GUIDED), NaN = keep that coordinate. COMMAND_INT:
-        lat/lon in degE7 (INT32_MAX = keep), the altitude in the message's frame (relative
-        frames from the surface, as mission items; MAV_FRAME_GLOBAL AMSL); COMMAND_LONG:
-        degrees and AMSL."""
-        v = self.vehicle
-        s = v.last_sample
-        if s is None:
-            return m.MAV_RESULT_TEMPORARILY_REJECTED, "Reposition: no navigation yet"
-        if v.mode != Mode.GUIDED:
-            why = v.set_mode(Mode.GUIDED)
-            if why is not None:
-                return m.MAV_RESULT_DENIED, f"Reposition: {why}"
+        """DO_REPOSITION (``Vehicle.reposition``): the message decoded. COMMAND_INT: lat/lon in
+        degE7 (INT32_MAX = keep), the altitude in the message's frame (relative frames from
+        the surface, as mission items; MAV_FRAME_GLOBAL AMSL); COMMAND_LONG: degrees and
+        AMSL."""
         lat, lon, alt = p[4], p[5], p[6]
         relative = False
         if msg.get_type() == "COMMAND_INT":
@@ -168,21 +161,12 @@ class Commands:
             elif msg.frame not in (m.MAV_FRAME_GLOBAL, m.MAV_FRAME_GLOBAL_INT):
                 return m.MAV_RESULT_DENIED, f"Reposition: frame {msg.frame} not supported " \
                     "(global, AMSL or relative)"
-        if any(math.isinf(x) for x in (lat, lon, alt, p[3])):
-            return m.MAV_RESULT_DENIED, "Reposition: infinite field"
-        if abs(lat) > 90 or abs(lon) > 180:
-            return m.MAV_RESULT_DENIED, f"Reposition: lat/lon {lat:g}/{lon:g} out of range"
-        x, y, z = s.eta[0], s.eta[1], s.eta[2]
-        if lat == lat and lon == lon:
-            x, y, _ = ned_from_geodetic(v.origin, math.radians(lat), math.radians(lon), 0.0)
-        if alt == alt:
-            z = -alt if relative else v.origin.alt - alt
-        why = v.reachable(x, y, z)
-        if why is not None:
-            return m.MAV_RESULT_DENIED, f"Reposition: {why}"
-        yaw = math.radians(p[3]) if p[3] == p[3] else s.eta[5]
-        v.guided_position(np.array([x, y, z, 0.0, 0.0, yaw]))
-        return m.MAV_RESULT_ACCEPTED, None
+        why = self.vehicle.reposition(lat, lon, alt, relative, p[3])
+        if why is None:
+            return m.MAV_RESULT_ACCEPTED, None
+        result = m.MAV_RESULT_TEMPORARILY_REJECTED if why == NO_NAVIGATION else \
+            m.MAV_RESULT_DENIED
+        return result, f"Reposition: {why}"
 
     def _set_home(self, p: list[float], msg: Any) -> tuple[int, str | None]:
         """DO_SET_HOME: param1 1 = here, else lat/lon/alt (AMSL; COMMAND_INT: degE7 and the
