@@ -266,10 +266,10 @@ def test_campaign_grid_is_resumable(tmp_path: Path) -> None:
 
 
 def test_campaign_compares_controllers(tmp_path: Path) -> None:
-    # grid.controller: the printed ANTSMC (compiled kernel) against the PID baseline (Python
-    # single runs), 2 seeds each. Every row is the single run of its seed and controller: the
-    # compiled kernel equals the scalar path bit for bit (tests/test_kernel.py), and the PID
-    # rows come from the same simulate(); the CSV keeps repr-exact floats.
+    # grid.controller: the printed ANTSMC against the PID baseline, 2 seeds each, both in the
+    # compiled kernel. Every row is the single run of its seed and controller: a campaign's
+    # batch and simulate() run the same compiled step (tests/test_numerics.py), and the CSV
+    # keeps repr-exact floats.
     import csv
     import json
 

@@ -1,4 +1,5 @@
-"""The layering of DESIGN.md, enforced by walking the import statements of every module:
+"""The layering (README's Layout: core <- vehicle <- links <- processes), enforced by walking
+the import statements of every module:
 
 * imports go downward only: ``autopilot/core`` imports only core; ``autopilot/vehicle`` core
   and vehicle; ``autopilot/links`` core, vehicle and links; the processes
@@ -7,7 +8,10 @@
 * no import cycles between modules (module-level imports; ``if TYPE_CHECKING:`` imports are
   not executed and are left out of the cycle check, but obey the layers);
 * no function-local import of a project module: optional dependencies (numba, dask, mcap ...)
-  may be imported where they are needed, the project's own modules at the top.
+  may be imported where they are needed, the project's own modules at the top;
+* the links hold the vehicle through ``vehicle/surface.py``'s ``VehicleSurface``: no module in
+  ``autopilot/links`` imports the ``Vehicle`` class (mypy then checks that they use nothing
+  else of it).
 """
 
 from __future__ import annotations
@@ -176,3 +180,21 @@ def test_the_walk_sees_a_planted_cycle_and_upward_import() -> None:
     assert cycles(edges) == [["autopilot.core.a", "autopilot.core.b"]]
     assert layer("autopilot.links.can_node") not in ALLOWED[layer("autopilot.core.model")]
     assert layer("sitl.kernel") not in ALLOWED[layer("autopilot.process")]
+
+
+def vehicle_class_imports() -> list[str]:
+    """Modules of autopilot/links that import the name ``Vehicle`` from the vehicle layer."""
+    found = []
+    for module, path in modules().items():
+        if layer(module) != "links":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith(
+                    "autopilot.vehicle") and any(a.name == "Vehicle" for a in node.names):
+                found.append(f"{module}:{node.lineno}")
+    return found
+
+
+def test_links_hold_the_vehicle_through_its_surface_only() -> None:
+    assert vehicle_class_imports() == []
+    assert "autopilot.links.mavlink.server" in modules()  # the walk does see the links

@@ -151,10 +151,10 @@ def test_pinned_seeds(seed: int, printed: float, held: float, free: float,
 
 
 def test_runs_apply_the_saturation_aware_options(tmp_path) -> None:
-    """``uuv-sim --runs`` with the saturation-aware options: the batch cannot vectorise them,
-    so it runs each seed on the Python paths (over the worker processes). Each row of the runs
-    CSV is then exactly the single run of that seed (same code, repr-exact in the CSV), and the
-    options are not silently dropped: the printed law's batch gives other figures."""
+    """``uuv-sim --runs`` with the saturation-aware options: the batch runs them in the
+    compiled kernel over the worker processes. Each row of the runs CSV is exactly the single
+    run of that seed (the same compiled step, repr-exact in the CSV), and the options are not
+    silently dropped: the printed law's batch gives other figures."""
     import csv
 
     from autopilot.vehicle import config

@@ -1,5 +1,6 @@
 """Units under the stack: attitude, geodesy, thrust curve, navigation round trip, ESC bank,
-DroneCAN reassembly errors, and the scalar fast paths against the readable references."""
+DroneCAN reassembly errors, and the batch against single runs (the same current noise, the
+same computation split over workers)."""
 
 from __future__ import annotations
 

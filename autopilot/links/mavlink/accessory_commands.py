@@ -13,7 +13,7 @@
 from __future__ import annotations
 
 from autopilot.links.mavlink.dialect import mavlink as m
-from autopilot.vehicle.vehicle import Vehicle
+from autopilot.vehicle.surface import VehicleSurface
 
 ACCESSORY_COMMANDS = frozenset({m.MAV_CMD_DO_SET_SERVO, m.MAV_CMD_DO_SET_RELAY,
                                 m.MAV_CMD_DO_GRIPPER, m.MAV_CMD_DO_MOTOR_TEST})
@@ -24,7 +24,7 @@ def _index(v: float) -> int | None:
     return int(v) if v == v and float(v).is_integer() else None
 
 
-def accessory_command(v: Vehicle, cmd: int, p: list[float], wall: float
+def accessory_command(v: VehicleSurface, cmd: int, p: list[float], wall: float
                       ) -> tuple[int, str | None]:
     """(MAV_RESULT, the reason to say) for one of ``ACCESSORY_COMMANDS``."""
     acc = v.accessories

@@ -24,14 +24,15 @@ from autopilot.links.mavlink.standard_modes import monitor as modes_monitor
 from autopilot.links.mavlink.telemetry import Telemetry
 from autopilot.vehicle.guided_commands import NO_NAVIGATION
 from autopilot.vehicle.modes import Mode, ModeRequestError, decode_do_set_mode
-from autopilot.vehicle.vehicle import ARM_FORCE_MAGIC, Vehicle
+from autopilot.vehicle.surface import VehicleSurface
+from autopilot.vehicle.vehicle import ARM_FORCE_MAGIC
 
 INT32_MAX = 2**31 - 1  # COMMAND_INT x, y: not set
 RELATIVE_FRAMES = (m.MAV_FRAME_GLOBAL_RELATIVE_ALT, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
 
 
 class Commands:
-    def __init__(self, ep: Endpoints, vehicle: Vehicle, params: ParamService,
+    def __init__(self, ep: Endpoints, vehicle: VehicleSurface, params: ParamService,
                  missions: MissionProtocol, telemetry: Telemetry,
                  set_mode: Callable[[Mode | str], str | None], sysid: Callable[[], int],
                  intended_mode: Callable[[], Mode | None],

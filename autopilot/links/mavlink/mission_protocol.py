@@ -34,7 +34,7 @@ from autopilot.links.mavlink.endpoints import mavlink as m
 from autopilot.links.mission_file import MissionStore
 from autopilot.vehicle.mission_runner import NO_MISSION
 from autopilot.vehicle.modes import Mode
-from autopilot.vehicle.vehicle import Vehicle
+from autopilot.vehicle.surface import VehicleSurface
 
 ITEM_TIMEOUT = 1.5  # s wall: the mission protocol's default timeout per request
 RETRIES = 5
@@ -73,7 +73,7 @@ def item_from_message(msg: Any) -> MissionItem:
 
 
 class MissionProtocol:
-    def __init__(self, ep: Endpoints, vehicle: Vehicle, store: MissionStore | None,
+    def __init__(self, ep: Endpoints, vehicle: VehicleSurface, store: MissionStore | None,
                  statustext: Callable[..., None]) -> None:
         self.ep = ep
         self.vehicle = vehicle

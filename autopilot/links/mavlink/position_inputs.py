@@ -11,11 +11,11 @@ from typing import Any
 
 from autopilot.links.mavlink.dialect import mavlink as m
 from autopilot.links.position_fix_input import FIX_MESSAGES, unpack
-from autopilot.vehicle.vehicle import Vehicle
+from autopilot.vehicle.surface import VehicleSurface
 
 
 class PositionInputs:
-    def __init__(self, vehicle: Vehicle, say: Callable[[str, int, Any], None]) -> None:
+    def __init__(self, vehicle: VehicleSurface, say: Callable[[str, int, Any], None]) -> None:
         self.vehicle = vehicle
         self.say = say  # (text, severity, to)
         self._ignored: set[str] = set()

@@ -32,11 +32,11 @@ from autopilot.links.mavlink.telemetry import Telemetry
 from autopilot.links.mission_file import MissionStore
 from autopilot.links.onboard_logs import OnboardLogs
 from autopilot.vehicle.modes import Mode, ModeRequestError, decode_set_mode
-from autopilot.vehicle.vehicle import Vehicle
+from autopilot.vehicle.surface import VehicleSurface
 
 
 class MavlinkServer:
-    def __init__(self, endpoints: Endpoints, vehicle: Vehicle, params: ParamService,
+    def __init__(self, endpoints: Endpoints, vehicle: VehicleSurface, params: ParamService,
                  esc_status: Callable[[], dict[int, Any]], store: MissionStore | None = None,
                  say: Callable[[str], None] = print, secure: frozenset[int] = frozenset(),
                  signing_file: Path | None = None, onboard_logs: OnboardLogs | None = None

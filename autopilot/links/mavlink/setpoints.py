@@ -18,7 +18,7 @@ from autopilot.core.geodesy import ned_from_geodetic
 from autopilot.links.mavlink.dialect import mavlink as m
 from autopilot.links.mavlink.rc_input import RcInput, manual_control_axes
 from autopilot.vehicle.guided import Frame, GuidedTarget
-from autopilot.vehicle.vehicle import Vehicle
+from autopilot.vehicle.surface import VehicleSurface
 
 LOCAL_FRAMES = {m.MAV_FRAME_LOCAL_NED: Frame.LOCAL,
                 m.MAV_FRAME_LOCAL_OFFSET_NED: Frame.LOCAL_OFFSET,
@@ -44,7 +44,7 @@ def guided_target(mask: int, frame: Frame, pos: list[float], vel: list[float],
 
 
 class Setpoints:
-    def __init__(self, vehicle: Vehicle, rc: RcInput, sysid: Callable[[], int],
+    def __init__(self, vehicle: VehicleSurface, rc: RcInput, sysid: Callable[[], int],
                  vehicle_time: Callable[[], float]) -> None:
         self.vehicle = vehicle
         self.rc = rc
