@@ -47,7 +47,7 @@ def current_noise(seeds: Sequence[int], n: int, sigma: float) -> Arr:
     return np.stack([sigma * np.random.default_rng(s).standard_normal(n) for s in seeds])
 
 
-def _result(seeds: Sequence[int], M: Arr) -> BatchResult:
+def result_from_rows(seeds: Sequence[int], M: Arr) -> BatchResult:
     """A BatchResult from rows in the metric order of sitl.metrics (METRICS)."""
     return BatchResult(seeds=np.asarray(seeds), rmse_pos=M[:, 0], max_pos_err=M[:, 1],
                        max_att_err=M[:, 2:5], reach_time=M[:, 5], sat_fraction=M[:, 6],
@@ -69,7 +69,7 @@ def simulate_batch(params: ParamSet, seeds: Sequence[int], duration: float,
         rows[j] = m if done == n else np.nan
         if progress is not None:
             progress((j + 1) * n // len(seeds) - 1)
-    return _result(seeds, rows)
+    return result_from_rows(seeds, rows)
 
 
 def concat(parts: Sequence[BatchResult]) -> BatchResult:

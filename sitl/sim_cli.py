@@ -37,7 +37,7 @@ from autopilot.links.parm_file import ParamFileError
 from autopilot.vehicle import config
 from autopilot.vehicle.failsafe import parameter_problems
 from autopilot.vehicle.param_registry import ParamError, ParamSet
-from sitl.batch import BatchResult, concat, simulate_batch_parallel
+from sitl.batch import BatchResult, concat, result_from_rows, simulate_batch_parallel
 from sitl.campaign_report import distribution_plot, summary, write_runs_csv
 from sitl.figures import write_figures
 from sitl.metrics import RunMetrics, compute_metrics, metric_vector
@@ -305,7 +305,7 @@ def run_batch_on_sensors(args: argparse.Namespace, params: ParamSet, seeds: list
         print(f"{PROG}: stopped by {stop.name} after {len(rows)} of {len(seeds)} runs; "
               "nothing written", file=sys.stderr)
         return stop.exit_code
-    result = batch_result(seeds, np.array(rows))
+    result = result_from_rows(seeds, np.array(rows))
     try:
         with stop_signals_held():
             write_runs_csv(args.runs_csv, result, columns)
@@ -316,15 +316,6 @@ def run_batch_on_sensors(args: argparse.Namespace, params: ParamSet, seeds: list
     if not args.quiet:
         print(summary(result))
     return 0
-
-
-def batch_result(seeds: list[int], M: np.ndarray) -> BatchResult:
-    """Rows in the metric order of sitl.metrics (METRICS) as a BatchResult."""
-    return BatchResult(seeds=np.asarray(seeds), rmse_pos=M[:, 0], max_pos_err=M[:, 1],
-                       max_att_err=M[:, 2:5], reach_time=M[:, 5], sat_fraction=M[:, 6],
-                       chattering=M[:, 7], mean_sq_thrust=M[:, 8],
-                       peak_disturbance=M[:, 9:15], exceeded_authority=M[:, 15] > 0.5,
-                       final_eta=M[:, 16:22])
 
 
 def stopped_batch(stop: Stopped, args: argparse.Namespace, parts: list[BatchResult],

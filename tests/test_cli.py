@@ -225,6 +225,27 @@ def test_monte_carlo_runs_csv_and_summary(tmp_path: Path) -> None:
     assert bad.returncode == 2 and "--runs must be at least 1" in bad.stderr
 
 
+def test_monte_carlo_on_sensors_rows_are_the_single_runs(tmp_path: Path) -> None:
+    # --runs with NAV_SOURCE 1 flies each seed on the simulated sensors, one after the other
+    # (sim_cli.run_batch_on_sensors): the row of seed 8 in a batch of seeds 7 and 8 is the same
+    # line of the runs CSV as a batch of seed 8 alone (repr-exact floats): nothing of seed 7's
+    # run (its sensors, its filter) leaks into the next one.
+    def rows(first: int, n: int, name: str) -> list[str]:
+        out = tmp_path / name
+        proc = run_cli("uuv-sim", "--runs", str(n), "--seed", str(first), "--duration", "3",
+                       "--integrator", "rk4", "--set", "NAV_SOURCE=1", "--quiet",
+                       "--runs-csv", str(out))
+        assert proc.returncode == 0, proc.stderr
+        lines = out.read_text().splitlines()
+        assert lines[0].startswith("seed,rmse_pos,") and "NAV_SOURCE" in lines[0]
+        return lines[1:]
+
+    both, alone = rows(7, 2, "both.csv"), rows(8, 1, "alone.csv")
+    assert [r.split(",")[0] for r in both] == ["7", "8"]
+    assert both[1] == alone[0]
+    assert both[0].split(",")[1] != both[1].split(",")[1]  # two seeds, two currents
+
+
 CAMPAIGN = """
 duration = 4.0
 [seeds]

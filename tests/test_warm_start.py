@@ -1,9 +1,10 @@
 """The compiled control step on the vehicle (docs/numerics.md): compiled (or loaded from the
 cache) before the autopilot reports ready, the cache where a read-only install can write it,
-and the same commands without numba (NUMBA_DISABLE_JIT=1)."""
+and the same commands without numba (NUMBA_DISABLE_JIT=1, and numba not installed)."""
 
 from __future__ import annotations
 
+import os
 import signal
 import socket
 import time
@@ -68,14 +69,25 @@ def test_compiled_before_ready_and_the_first_heartbeat(tmp_path: Path, procs: li
 
 
 def run_pair(procs: list[Proc], tmp: Path, name: str, monkeypatch: pytest.MonkeyPatch,
-             interpreted: bool) -> dict[str, np.ndarray]:
+             interpreted: bool, numba_absent: Path | None = None) -> dict[str, np.ndarray]:
+    """The autopilot (compiled, or as Python: NUMBA_DISABLE_JIT, or with ``numba_absent`` a
+    directory whose ``numba`` package refuses to import, first on its PYTHONPATH) against the
+    compiled lockstep plant; the autopilot's log."""
     if interpreted:
         monkeypatch.setenv("NUMBA_DISABLE_JIT", "1")
+    path = os.environ.get("PYTHONPATH")
+    if numba_absent is not None:
+        monkeypatch.setenv("PYTHONPATH", os.pathsep.join(
+            [str(numba_absent), *([path] if path else [])]))
     ap = Proc("uuv-autopilot", "--arm-on-start", "--trajectory", "paper-helix", "--no-mavlink",
               "--param-file", "none", "--mission-file", "none", "--log", str(tmp / name))
     procs.append(ap)
     ap.wait_for("uuv-autopilot: node 10", timeout=60)
     monkeypatch.delenv("NUMBA_DISABLE_JIT", raising=False)  # the plant: compiled either way
+    if path is None:
+        monkeypatch.delenv("PYTHONPATH", raising=False)
+    else:
+        monkeypatch.setenv("PYTHONPATH", path)
     s = Proc("uuv-sitl", "--speedup", "0", "--duration", "5", "--currents", "paper", "--seed",
              "3")
     procs.append(s)
@@ -93,6 +105,26 @@ def test_without_numba_the_autopilot_sends_the_same_commands(
     # as the compiled autopilot's (5 s of the paper's currents, seed 3, saturating).
     a = run_pair(procs, tmp_path, "compiled.csv", monkeypatch, interpreted=False)
     b = run_pair(procs, tmp_path, "python.csv", monkeypatch, interpreted=True)
+    assert a.keys() == b.keys() and a["t"].size == 500
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+def test_where_numba_is_not_installed_the_autopilot_sends_the_same_commands(
+        tmp_path: Path, procs: list[Proc], monkeypatch: pytest.MonkeyPatch) -> None:
+    # numba absent, not only disabled: ``import numba`` raises ImportError in the autopilot
+    # (a package of that name first on the path, which records that it was asked for), so
+    # jit.py's fallback runs the plain functions. Same rows as the compiled autopilot's.
+    blocked = tmp_path / "no-numba"
+    (blocked / "numba").mkdir(parents=True)
+    asked = blocked / "asked"
+    (blocked / "numba" / "__init__.py").write_text(
+        f"open({str(asked)!r}, 'a').close()\n"
+        "raise ImportError('numba is not installed here')\n")
+    a = run_pair(procs, tmp_path, "compiled.csv", monkeypatch, interpreted=False)
+    b = run_pair(procs, tmp_path, "absent.csv", monkeypatch, interpreted=False,
+                 numba_absent=blocked)
+    assert asked.exists()  # the autopilot did try numba, and ran without it
     assert a.keys() == b.keys() and a["t"].size == 500
     for key in a:
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
