@@ -1,7 +1,7 @@
 """The SITL process loop: plant + currents + simulated CAN nodes (navigation source, ESCs,
 accessories).
 
-Clock (DESIGN.md section 3):
+Clock (docs/stack-and-can.md):
 
 * lockstep (``speedup`` 0): publish the navigation sample of step k, then wait (wall clock, up
   to SITL_LS_TMO) for the RawCommand that answers it, and only then advance the plant. The

@@ -268,7 +268,8 @@ def test_crc_check_value() -> None:
 
 
 def test_navigation_solution_is_13_classic_frames() -> None:
-    # 702 bits -> 88 bytes + 2 CRC = 90 bytes at 7 per frame = 13 frames (DESIGN.md section 4).
+    # 702 bits -> 88 bytes + 2 CRC = 90 bytes at 7 per frame = 13 frames (a classic frame's
+    # eighth byte is the DroneCAN tail byte).
     _, frames = T.to_frames(M.NAV, M.encode_nav(M.GlobalNavigationSolution(0, 0, 0, 0, 0)),
                             20, 0, 16)
     assert len(frames) == 13

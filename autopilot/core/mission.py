@@ -3,7 +3,7 @@
 An item is stored exactly as MISSION_ITEM_INT carries it (``x``/``y`` integers: degE7 in the
 global frames, metres x 1e4 in LOCAL_NED; ``z`` float), so a download returns every field as it
 was uploaded. Numbers are the MAVLink ``common.xml`` values; this module does not import
-pymavlink (core layer, DESIGN.md section 2).
+pymavlink (core layer: README's Layout).
 
 Checks happen at upload, never at run time: an item the vehicle cannot execute is refused with
 its sequence number and the MAV_MISSION_RESULT that names the field.

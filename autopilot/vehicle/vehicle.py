@@ -1,8 +1,8 @@
 """The autopilot's vehicle state: arming, modes, setpoints, the control loop, input health.
 
-Event-driven (DESIGN.md section 3): ``on_nav`` runs one control step per navigation sample and
-returns the thrusts to command; disarmed means zero thrust. The ANTSMC is the controller in
-every closed-loop mode; what differs per mode is the reference it tracks:
+Event-driven (docs/stack-and-can.md, "Clock"): ``on_nav`` runs one control step per navigation
+sample and returns the thrusts to command; disarmed means zero thrust. The ANTSMC is the
+controller in every closed-loop mode; what differs per mode is the reference it tracks:
 
 * MANUAL: pilot forces and moments (MANUAL_CONTROL) straight to the mixer, no stabilisation.
 * STABILIZE: attitude held (level, heading held, pilot yaw rate); pilot surge, sway, heave.

@@ -15,7 +15,7 @@
   MAV_MISSION_UNSUPPORTED, so ground stations finish their connect sequence.
 
 The accepted mission is written to the ``MissionStore`` before it is acknowledged. Timers are
-wall clock (link level, DESIGN.md section 3).
+wall clock (link level, docs/stack-and-can.md, "Clock").
 """
 
 from __future__ import annotations

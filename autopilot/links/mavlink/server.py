@@ -6,7 +6,7 @@ the vehicle's status snapshot), ``commands.py`` (COMMAND_LONG / COMMAND_INT),
 STATUSTEXT, the parameter messages, mode requests, TIMESYNC and the local origin.
 
 Time fields carry the vehicle's time (``telemetry.py``); stream scheduling, retries and timeouts
-on the link are wall clock (DESIGN.md section 3).
+on the link are wall clock (docs/stack-and-can.md, "Clock").
 """
 
 from __future__ import annotations
