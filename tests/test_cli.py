@@ -10,6 +10,10 @@ import numpy as np
 import pytest
 
 from autopilot.links.csv_log import COLUMNS, HEADER, read_csv
+from autopilot.vehicle import config
+from autopilot.vehicle.param_registry import ParamSet
+from sitl.metrics import compute_metrics
+from sitl.simulation import simulate
 from tests.conftest import BIN, run_cli
 
 CONTRACT = ("t,x,y,z,phi,theta,psi,u,v,w,p,q,r,x_d,y_d,z_d,phi_d,theta_d,psi_d,T1,T2,T3,T4,T5,T6,"
@@ -293,11 +297,6 @@ def test_campaign_compares_controllers(tmp_path: Path) -> None:
     # keeps repr-exact floats.
     import csv
     import json
-
-    from autopilot.vehicle import config
-    from autopilot.vehicle.param_registry import ParamSet
-    from sitl.metrics import compute_metrics
-    from sitl.simulation import simulate
 
     f = tmp_path / "c.toml"
     f.write_text('duration = 6.0\n[seeds]\nfirst = 7\ncount = 2\n'

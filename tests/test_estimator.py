@@ -1,5 +1,5 @@
 """The navigation estimator (autopilot/core/estimator.py), on synthetic truth: the paper's
-helix with a slow attitude wobble and sensors of known noise (tests/estimator_sim.py).
+helix with a slow attitude wobble and sensors of known noise (sitl/estimator_sim.py).
 
 The filter's settings are the simulated sensors' noise: each bound below is derived from
 that noise (or from the filter's own standard deviations) in the test's docstring, and the
@@ -34,7 +34,7 @@ from autopilot.core.estimator import (
     rotation,
     still_gyro_bias,
 )
-from tests.estimator_sim import SETTINGS, Log, Scenario, field_ned, run, truth
+from sitl.estimator_sim import SETTINGS, Log, Scenario, field_ned, run, truth
 
 SEEDS = tuple(range(1, 11))
 HOLD_OUT = tuple(range(11, 21))

@@ -10,6 +10,7 @@ import time
 import numpy as np
 
 from autopilot.links.csv_log import read_csv
+from tests.conftest import run_cli
 from tests.mavclient import Gcs, mavutil
 from tests.test_guidance import local_wp
 from tests.test_mission_protocol import client, same, upload_at_speed
@@ -210,8 +211,6 @@ def guided_armed_here(gcs: Gcs) -> None:
 
 
 def test_bad_fault_spec_is_a_one_line_error() -> None:
-    from tests.conftest import run_cli
-
     r = run_cli("uuv-sitl", "--can-faults", "loss=2")
     assert r.returncode == 2
     assert r.stderr.strip() == ("uuv-sitl: error: --can-faults: loss 2 is not a probability "

@@ -4,7 +4,8 @@ the import statements of every module:
 * imports go downward only: ``autopilot/core`` imports only core; ``autopilot/vehicle`` core
   and vehicle; ``autopilot/links`` core, vehicle and links; the processes
   (``autopilot/process.py``, ``autopilot/cli_common.py``) any of them; ``sitl/`` the autopilot
-  and itself; ``tools/`` anything; nothing in ``autopilot/`` imports ``sitl`` or ``tools``;
+  and itself; ``tools/`` and ``tests/`` anything; nothing in ``autopilot/`` imports ``sitl``,
+  ``tools`` or ``tests``;
 * no import cycles between modules (module-level imports; ``if TYPE_CHECKING:`` imports are
   not executed and are left out of the cycle check, but obey the layers);
 * no function-local import of a project module: optional dependencies (numba, dask, mcap ...)
@@ -20,7 +21,7 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("autopilot", "sitl", "tools")
+PACKAGES = ("autopilot", "sitl", "tools", "tests")
 ALLOWED = {  # layer -> the layers it may import
     "core": {"core"},
     "vehicle": {"core", "vehicle"},
@@ -28,6 +29,7 @@ ALLOWED = {  # layer -> the layers it may import
     "process": {"core", "vehicle", "links", "process"},
     "sitl": {"core", "vehicle", "links", "process", "sitl"},
     "tools": {"core", "vehicle", "links", "process", "sitl", "tools"},
+    "tests": {"core", "vehicle", "links", "process", "sitl", "tools", "tests"},
 }
 
 

@@ -15,7 +15,7 @@ from autopilot.core.reference import paper_helix
 from autopilot.core.reference_model import planned_settling_time
 from autopilot.links.csv_log import read_csv
 from autopilot.vehicle import config
-from autopilot.vehicle.param_registry import ParamSet
+from autopilot.vehicle.param_registry import REGISTRY, ParamSet
 from sitl.metrics import compute_metrics
 from sitl.simulation import simulate
 from tests.mavclient import Gcs, mavsdk_autopilot, mavutil
@@ -308,7 +308,6 @@ def test_mavproxy_session(stack, tmp_path: Path) -> None:
 
 
 def ParamService_count() -> int:  # noqa: N802
-    from autopilot.vehicle.param_registry import REGISTRY
 
     return sum(1 for d in REGISTRY.values() if not d.sitl_only)
 

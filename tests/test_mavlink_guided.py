@@ -11,8 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from autopilot.vehicle import config
+from autopilot.vehicle.param_registry import ParamSet
 from tests.mavclient import Gcs, free_udp_port, mavutil
-from tests.processes import BIN
+from tests.processes import BIN, Proc
 from tests.test_mavlink import ArduSubGuided
 
 ml = mavutil.mavlink
@@ -114,9 +116,6 @@ def test_manual_control_drives_the_thrusters_open_loop(stack) -> None:
     # authority, 0.5 * 35 * 4 |cos 24.81 deg| = 63.54 N, no controller in between; the
     # thrusts are B^-1 (63.54, 0, 0, 0, 0, 0) (the mixer, tested in test_allocation), shown
     # as 1500 + 400 T / 35 us.
-    from autopilot.vehicle import config
-    from autopilot.vehicle.param_registry import ParamSet
-
     geom = config.thruster_geometry(ParamSet())
     surge = 0.5 * 35 * 4 * math.cos(math.radians(24.81))
     expected = [round(1500 + 400 * t / 35) for t in geom.B_inv @ np.array([surge, 0, 0, 0, 0, 0])]
@@ -154,8 +153,6 @@ def test_attitude_target_turns_the_vehicle(stack) -> None:
 
 
 def test_two_endpoints_and_tlog(tmp_path: Path, stack) -> None:
-    from tests.processes import Proc
-
     s, gcs = stack(sitl=False)
     s.ap.stop()  # type: ignore[union-attr]
     second = free_udp_port()
@@ -216,8 +213,6 @@ def test_alt_hold_keeps_depth_while_the_pilot_drives(stack) -> None:
 
 
 def test_tcp_endpoint_and_repeated_commands(tmp_path: Path, stack) -> None:
-    from tests.processes import Proc
-
     s, gcs = stack(sitl=False)
     gcs.close()
     s.ap.stop()  # type: ignore[union-attr]

@@ -23,6 +23,7 @@ from autopilot.links.parm_file import load_parm
 from autopilot.vehicle import config
 from autopilot.vehicle.param_registry import ParamSet
 from sitl.batch import simulate_batch
+from sitl.current_source import CurrentSource
 from sitl.metrics import compute_metrics
 from sitl.simulation import SimResult, simulate, simulate_stepwise
 from tests import oracle
@@ -87,8 +88,6 @@ def test_simulation_equals_the_oracle_trajectory(currents: int) -> None:
     # solves): rounding differences only. Pose 1e-9 relative; velocities 1e-8, because
     # rho = sig(s)^(1/2) of (27) has an unbounded slope at s = 0 and magnifies rounding
     # differences of s while the state slides on the surface.
-    from sitl.current_source import CurrentSource
-
     p = ParamSet({"CUR_MODEL": currents, "SIM_SEED": 1})
     r = simulate(p, 100.0)
     model, gains, geom = config.vehicle_model(p), config.antsmc_gains(p), \

@@ -6,8 +6,10 @@ from pathlib import Path
 
 import pytest
 
+from autopilot.links.mavlink.params import ParamService
 from autopilot.links.parm_file import ParamFileError, load_parm, parse_parm, save_parm
 from autopilot.vehicle.param_registry import GROUPS, NAME_MAX, REGISTRY, ParamError, ParamSet
+from tools.param_docs import render
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -86,14 +88,10 @@ def test_formats_and_round_trip(tmp_path: Path) -> None:
 def test_param_reference_is_current() -> None:
     # params/README.md is generated from the registry (STYLE 3); regenerate with
     # `python -m tools.param_docs`.
-    from tools.param_docs import render
-
     assert (ROOT / "params" / "README.md").read_text() == render()
 
 
 def test_a_corrupt_user_parameter_file_falls_back_to_the_last_good_copy(tmp_path) -> None:
-    from autopilot.links.mavlink.params import ParamService
-
     user = tmp_path / "params.parm"
     svc = ParamService(ParamSet(), user, lambda p: None)
     assert svc.set("MIS_SPEED", 0.3) is None

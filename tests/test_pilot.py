@@ -12,6 +12,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from autopilot.links.mavlink.rc_input import RcInput
 from autopilot.vehicle.modes import Mode
 from autopilot.vehicle.pilot import (
     PilotInput,
@@ -246,8 +247,6 @@ def test_stack_acro_holds_the_heading_that_manual_loses(stack, figure) -> None:
 
 
 def test_rc_override_channels_map_and_refusals() -> None:
-    from autopilot.links.mavlink.rc_input import RcInput
-
     rc = RcInput()
     # ArduSub's map: 3 throttle (up above 1500), 4 yaw, 5 forward, 6 lateral; 400 us = full
     assert rc.override([1500, 1500, 1100, 1700, 1900, 1300] + [0xFFFF] * 12) is None

@@ -12,6 +12,7 @@ import time
 import numpy as np
 
 from autopilot.links.csv_log import read_csv
+from autopilot.links.mavlink.endpoints import mavlink as m
 from tests.fuzz_mavlink import Fuzzer
 from tests.mavclient import mavutil
 from tests.test_guidance import local_wp
@@ -117,8 +118,6 @@ def test_flooding_ground_station_does_not_disturb_lockstep_control(stack, figure
     hold the pose, TIMESYNC) while the vehicle flies in lockstep: no step may miss its
     deadline and the control latency keeps the performance target (p99 <= 2 ms)."""
     import threading
-
-    from autopilot.links.mavlink.endpoints import mavlink as m
 
     s, gcs = stack(sitl=False)
     # the autopilot scheduled as deployed (tools/systemd: SCHED_FIFO): on this 2-core machine

@@ -16,9 +16,12 @@ from autopilot.core.antsmc import K1_rate_saturation_aware_of as K1_rate_saturat
 from autopilot.core.disturbance_observer import DisturbanceObserver
 from autopilot.core.model import VehicleModel
 from autopilot.links.parm_file import load_parm
+from autopilot.vehicle import config
 from autopilot.vehicle.param_registry import ParamSet
+from sitl.batch import simulate_batch
+from sitl.metrics import compute_metrics
 from sitl.simulation import simulate
-from tests.conftest import DATA
+from tests.conftest import DATA, run_cli
 from tests.oracle import nu_dot
 from tools.saturation_study import IMPROVED, OBSERVER_ONLY, run
 
@@ -156,11 +159,6 @@ def test_runs_apply_the_saturation_aware_options(tmp_path) -> None:
     run of that seed (the same compiled step, repr-exact in the CSV), and the options are not
     silently dropped: the printed law's batch gives other figures."""
     import csv
-
-    from autopilot.vehicle import config
-    from sitl.batch import simulate_batch
-    from sitl.metrics import compute_metrics
-    from tests.conftest import run_cli
 
     parm = ROOT / "params" / "saturation-aware.parm"
     out = tmp_path / "runs.csv"

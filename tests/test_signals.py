@@ -26,6 +26,17 @@ from pathlib import Path
 
 import pytest
 
+from autopilot import cli_common
+from autopilot.cli_common import (
+    Stopped,
+    hold_stop_signals,
+    on_stop_signals,
+    raise_on_stop_signals,
+    stop_signals_held,
+)
+from autopilot.links.parm_file import load_parm_files
+from sitl.batch import simulate_batch, simulate_batch_parallel
+
 BIN = Path(sys.executable).parent
 CHANNEL = "ff01::7575:7699"  # a CAN group of these tests' own (not the default bus)
 STOP_WITHIN = 2.0  # s from the signal to the last process gone (the issue's bound)
@@ -206,9 +217,6 @@ def test_sim_runs_stop_keeps_finished_runs(jobs: list[Job], tmp_path: Path, sig:
     seeds = [int(r["seed"]) for r in rows]
     assert seeds == sorted(set(seeds)) and 40 <= seeds[0] and seeds[-1] < 2040
     # the rows are the runs of their seeds (the batch's own computation, not partial work)
-    from autopilot.links.parm_file import load_parm_files
-    from sitl.batch import simulate_batch
-
     ref = simulate_batch(load_parm_files([SAT_AWARE]), [seeds[0], seeds[-1]], 100.0)
     assert [float(rows[0]["rmse_pos"]), float(rows[-1]["rmse_pos"])] == ref.rmse_pos.tolist()
 
@@ -243,9 +251,6 @@ def spawned_workers() -> list[int]:
 def test_a_lost_worker_fails_the_batch_and_leaves_no_process() -> None:
     # A worker killed from outside (kill -9, the OOM killer): the batch raises at once instead
     # of waiting for that worker's task forever, and the other worker is killed with it.
-    from autopilot.links.parm_file import load_parm_files
-    from sitl.batch import simulate_batch_parallel
-
     seen: list[int] = []
 
     def progress(done: int) -> None:
@@ -264,9 +269,6 @@ def test_a_lost_worker_fails_the_batch_and_leaves_no_process() -> None:
 def test_a_failing_task_raises_the_workers_exception() -> None:
     # An exception in a worker is raised in the parent as it is raised in-process (type and
     # message), with the worker's traceback as a note; no worker is left.
-    from autopilot.links.parm_file import load_parm_files
-    from sitl.batch import simulate_batch, simulate_batch_parallel
-
     params = load_parm_files([SAT_AWARE])
     with pytest.raises(ValueError) as here:
         simulate_batch(params, [1], 1.0, scenario="nope")
@@ -454,8 +456,6 @@ def test_stack_stopped_while_starting(jobs: list[Job], when: str, sig: int, grou
 @pytest.fixture
 def stop_state() -> Iterator[None]:
     """A fresh stop state, and this process's own SIGINT/SIGTERM handlers back afterwards."""
-    from autopilot import cli_common
-
     before = {s: signal.getsignal(s) for s in cli_common.STOP_SIGNALS}
     cli_common._STOP = cli_common._StopState()
     yield
@@ -465,15 +465,6 @@ def stop_state() -> Iterator[None]:
 
 
 def test_stop_signal_modes(stop_state: None) -> None:
-    from autopilot import cli_common
-    from autopilot.cli_common import (
-        Stopped,
-        hold_stop_signals,
-        on_stop_signals,
-        raise_on_stop_signals,
-        stop_signals_held,
-    )
-
     # raise mode: the signal is an exception with the shell's exit code
     raise_on_stop_signals()
     with pytest.raises(Stopped) as stop:
@@ -510,8 +501,6 @@ def test_a_swallowed_stop_reaches_the_loop(stop_state: None) -> None:
     # Code that swallows BaseException (an extension module's import did) loses the Stopped;
     # the loop's handler still gets the stop when it is installed, and raise mode raises it
     # again at its next checkpoint.
-    from autopilot.cli_common import Stopped, on_stop_signals, raise_on_stop_signals
-
     raise_on_stop_signals()
     try:
         signal.raise_signal(signal.SIGTERM)

@@ -20,6 +20,7 @@ from autopilot.links.dronecan import transport as T
 from autopilot.links.nav_solution import nav_sample
 from autopilot.vehicle.nav_input import BadNavigation
 from autopilot.vehicle.param_registry import ParamSet
+from sitl.batch import current_noise, simulate_batch, simulate_batch_parallel
 from sitl.esc_sim import EscBank
 from sitl.nav_source import NavSource
 
@@ -183,8 +184,6 @@ def test_stale_partial_transfer_times_out() -> None:
 
 def test_batch_draws_the_same_current_noise_as_single_runs() -> None:
     # One generator per seed; n draws at once equal n successive draws (CurrentSource).
-    from sitl.batch import current_noise
-
     w = current_noise([7, 8], 50, 2.0)
     for row, seed in zip(w, (7, 8), strict=True):
         rng = np.random.default_rng(seed)
@@ -194,8 +193,6 @@ def test_batch_draws_the_same_current_noise_as_single_runs() -> None:
 def test_parallel_batch_is_the_same_computation() -> None:
     # 130 runs split over 2 worker processes give bit-identical per-run results (runs are
     # independent; each worker runs the same code on its share of the seeds).
-    from sitl.batch import simulate_batch, simulate_batch_parallel
-
     p = ParamSet()
     seeds = list(range(100, 230))
     one = simulate_batch(p, seeds, 2.0)

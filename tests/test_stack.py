@@ -22,10 +22,13 @@ import numpy as np
 import pytest
 
 from autopilot.core.thrust_curve import command_from_thrust
+from autopilot.links.can_bus import open_bus
 from autopilot.links.can_frames import receive_only_joined_groups
+from autopilot.links.can_node import CanNode
 from autopilot.links.csv_log import read_csv
 from autopilot.links.dronecan import messages as M
 from autopilot.links.dronecan import transport as T
+from autopilot.vehicle import config
 from autopilot.vehicle.param_registry import ParamSet
 from sitl.simulation import simulate
 from tests.processes import CAN_PORT, Proc, udp_sockets_on
@@ -299,10 +302,6 @@ def test_autopilot_answers_each_sample_and_refuses_bad_ones(procs: list[Proc]) -
     # The test is the navigation source (node 20). At rest on the reference (hold: e = e_dot =
     # s = 0) the ANTSMC's tau = M J^-1 (-f) = g(eta): at level attitude exactly
     # (0, 0, -(W - B), 0, 0, 0) = (0, 0, 9.56, 0, 0, 0) N, which the mixer turns into thrusts.
-    from autopilot.links.can_bus import open_bus
-    from autopilot.links.can_node import CanNode
-    from autopilot.vehicle import config
-
     # The test plays the navigation source only: with no ESCs on the bus the ESC failsafe
     # (disarm by default) would stop the vehicle 0.1 s after arming, so it only warns here.
     ap = autopilot(procs, "--arm-on-start", "--trajectory", "hold", "--set", "FS_ESC_ACTION=1")

@@ -1,7 +1,7 @@
 """``python -m tools.estimator_bench``: the estimator's cost on this machine.
 
 Times, in microseconds per call (median of ``--repeat`` runs of a 100 s helix flight with
-the tests' simulated sensors, tests/estimator_sim.py, pre-generated so that only the filter
+the tests' simulated sensors, sitl/estimator_sim.py, pre-generated so that only the filter
 is timed): ``predict`` (one IMU sample), each update kind, the replays that time-of-validity
 fusion adds, and the total filter time per IMU sample (everything the filter does in the
 flight divided by the number of IMU samples): the figure the issue bounds at 0.3 ms.
@@ -26,8 +26,8 @@ import numpy as np  # noqa: E402
 
 from autopilot.core.angles import wrap_to_pi  # noqa: E402
 from autopilot.vehicle.param_registry import ParamSet  # noqa: E402
+from sitl.estimator_sim import Scenario, record, run  # noqa: E402
 from sitl.simulation import simulate_on_sensors  # noqa: E402
-from tests.estimator_sim import Scenario, record, run  # noqa: E402
 
 
 def measure(duration: float = 100.0, seed: int = 1) -> dict[str, float]:
