@@ -13,8 +13,9 @@ else. The surface has three parts:
 * **inputs** the link forwards: the pilot's sticks, the ground station's heartbeat, position
   fixes.
 
-``Vehicle`` satisfies it structurally: no inheritance, and tests/test_layers.py's import rules
-still hold (links import this module and ``vehicle.vehicle``'s constants only).
+``Vehicle`` satisfies it structurally, with no inheritance. tests/test_layers.py checks that no
+link imports the ``Vehicle`` class (``ARM_FORCE_MAGIC``, a constant of ``vehicle.py``, is
+imported).
 """
 
 from __future__ import annotations
