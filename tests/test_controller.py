@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from autopilot.core.angles import wrap_to_pi
+from autopilot.core.angles import wrap, wrap_to_pi
 from autopilot.core.antsmc import AntsmcGains, control_tau
 from autopilot.core.antsmc import K1_rate_of as K1_rate
 from autopilot.core.model import J, VehicleModel
@@ -79,6 +79,15 @@ def test_wrap_to_pi_interval(a: float) -> None:
     assert -math.pi < w <= math.pi
     k = (a - w) / (2 * math.pi)
     assert abs(k - round(k)) < 1e-9
+
+
+@given(st.floats(-1e6, 1e6, allow_nan=False))
+def test_wrap_to_pi_is_wrap_elementwise_bit_for_bit(a: float) -> None:
+    # the same formula written twice (scalar for the compiled paths, numpy for arrays): the
+    # two must give the same bits, at the edges too
+    edges = [a, -math.pi, math.pi, 3 * math.pi, -3 * math.pi, 0.0, -0.0, 2 * math.pi]
+    got = wrap_to_pi(np.array(edges))
+    assert [float(x).hex() for x in got] == [float(wrap(x)).hex() for x in edges]
 
 
 def test_wrap_edges() -> None:
