@@ -30,7 +30,10 @@ class EscBank:
         self._last_cmd_t = [-math.inf] * N_ESC
         self.commands = 0
         self.timeouts = 0
-        self._timed_out = [False] * N_ESC
+        # an ESC that has never heard a command was never running: nothing to time out. (Counted
+        # as a timeout, a real-time SITL whose first step comes before the autopilot's first
+        # command reported 6 timeouts at t = 0 on a slow host, 12 in all after a kill.)
+        self._timed_out = [True] * N_ESC
 
     def command(self, cmd: tuple[int, ...], t: float) -> None:
         """Apply a RawCommand heard at simulation time t (indices beyond len(cmd) unchanged)."""

@@ -105,6 +105,9 @@ def test_non_finite_navigation_is_refused() -> None:
 def test_esc_bank_timeout_and_status() -> None:
     # ESC_TIMEOUT 0.25 s: a command heard at t = 1 s holds to t = 1.25 s and stops after.
     escs = EscBank(ParamSet())
+    # before any command: stopped, and not a timeout (nothing was running)
+    np.testing.assert_array_equal(escs.thrust(0.0), 0.0)
+    assert escs.timeouts == 0
     escs.command((8191, -8191, 0, 4096, -2048, 100), 1.0)
     np.testing.assert_allclose(escs.thrust(1.25), thrust_from_command(
         (8191, -8191, 0, 4096, -2048, 100), 35.0))
