@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Any
 
 import numpy as np
 
@@ -112,26 +113,40 @@ def test_set_home_here_and_at_a_position(stack) -> None:
     s, gcs = stack(speedup=4.0)
     guided_armed(gcs)
     at = dive_to(gcs, 0.5)
-    assert gcs.command(ml.MAV_CMD_DO_SET_HOME, 1).result == ml.MAV_RESULT_ACCEPTED
-    home = gcs.recv("HOME_POSITION")
+
+    def ack_and_home() -> tuple[int, Any]:
+        """The ACK and the HOME_POSITION the autopilot broadcasts on the change, just before
+        its ACK (both kept: waiting for the ACK alone would drop it, and the next periodic one
+        is up to 5 s of simulation away)."""
+        ack, home = None, None
+        while ack is None:
+            m = gcs.recv(["COMMAND_ACK", "HOME_POSITION"])
+            if m.get_type() == "HOME_POSITION":
+                home = m
+            elif m.command == ml.MAV_CMD_DO_SET_HOME:
+                ack = m
+        return ack.result, home
+
+    gcs.mav.command_long_send(1, 1, ml.MAV_CMD_DO_SET_HOME, 0, 1, 0, 0, 0, 0, 0, 0)
+    result, home = ack_and_home()
+    assert result == ml.MAV_RESULT_ACCEPTED
     assert np.allclose([home.x, home.y, home.z], [at.x, at.y, at.z], atol=0.01)
     origin = gps_origin(gcs)
     # COMMAND_INT (degE7; COMMAND_LONG's float32 latitude resolves only about 0.2 m here):
     # 1e-5 deg north of the origin, 2 m deep. The WGS-84 meridian radius at 25.65 deg N is
     # a (1 - e^2) / (1 - e^2 sin^2 lat)^1.5 = 6,347,372 m, so 1.108 m north.
-    def set_home_int(frame: int, alt: float) -> int:
+    def set_home_int(frame: int, alt: float) -> tuple[int, Any]:
         gcs.mav.command_int_send(1, 1, frame, ml.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, 0, 0,
                                  origin.latitude + 100, origin.longitude, alt)
-        return gcs.recv("COMMAND_ACK", cond=lambda a: a.command == ml.MAV_CMD_DO_SET_HOME
-                        ).result
+        return ack_and_home()
 
     amsl = origin.altitude * 1e-3 - 2.0
-    assert set_home_int(ml.MAV_FRAME_GLOBAL, amsl) == ml.MAV_RESULT_ACCEPTED
-    home = gcs.recv("HOME_POSITION", cond=lambda h: h.z > 1.0)
+    result, home = set_home_int(ml.MAV_FRAME_GLOBAL, amsl)
+    assert result == ml.MAV_RESULT_ACCEPTED
     assert abs(home.x - 1.1078) < 0.005 and abs(home.y) < 0.005 and abs(home.z - 2.0) < 0.005
     # relative frame: altitude -3 m from the origin's, 3 m deep
-    assert set_home_int(ml.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, -3.0) == ml.MAV_RESULT_ACCEPTED
-    home = gcs.recv("HOME_POSITION", cond=lambda h: h.z > 2.5)
+    result, home = set_home_int(ml.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, -3.0)
+    assert result == ml.MAV_RESULT_ACCEPTED
     assert abs(home.x - 1.1078) < 0.005 and abs(home.z - 3.0) < 0.005
     # RTL now goes to the new home's x, y (at the current depth)
     assert gcs.command(ml.MAV_CMD_NAV_RETURN_TO_LAUNCH).result == ml.MAV_RESULT_ACCEPTED
