@@ -49,6 +49,17 @@ class Gcs:
                 return m
         raise AssertionError(f"no {types} within {timeout} s")
 
+    def drain(self) -> int:
+        """Read what is queued, without waiting; returns the count. A client that sat idle
+        while another did the talking (MAVProxy's start) has a full socket buffer (212 KB,
+        measured full with datagrams dropped); a one-shot reply arriving then is lost."""
+        n = 0
+        while (m := self.c.recv_match(blocking=False)) is not None:
+            if m.get_type() == "STATUSTEXT":
+                self._text(m)
+            n += 1
+        return n
+
     def _text(self, m: Any) -> None:
         """Collect STATUSTEXT, joining MAVLink 2 chunks (same id, chunk_seq 0, 1, ...)."""
         if m.id == 0:

@@ -118,6 +118,7 @@ def test_mavproxy_servo_relay_gripper_and_motor_test(stack, tmp_path: Path, figu
         child.expect("MANUAL>")
         child.expect(r"Received \d+ parameters")
         for name, value in (("GRIP_ENABLE", 1), ("RELAY1_PIN", 30)):
+            gcs.drain()  # idle through MAVProxy's start: room for the one PARAM_VALUE
             child.sendline(f"param set {name} {value}")
             gcs.recv("PARAM_VALUE", cond=lambda m, n=name, v=value: m.param_id == n
                      and m.param_value == v)
