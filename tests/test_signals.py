@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
 import os
 import re
 import signal
@@ -36,6 +37,7 @@ from autopilot.cli_common import (
 )
 from autopilot.links.parm_file import load_parm_files
 from sitl.batch import simulate_batch, simulate_batch_parallel
+from tools import campaign_cli
 
 BIN = Path(sys.executable).parent
 CHANNEL = "ff01::7575:7699"  # a CAN group of these tests' own (not the default bus)
@@ -362,6 +364,24 @@ def test_campaign_on_local_dask_stops(jobs: list[Job], tmp_path: Path, sig: int)
     j.wait_until(lambda: some_case_stored(out / "runs.csv"), "a complete case", timeout=60)
     assert len(j.seen) >= 2  # the Dask worker processes
     check_stopped_campaign(j, sig, out / "runs.csv")
+
+
+def test_a_dask_stop_silences_the_loggers_dask_configures_apart() -> None:
+    # Dask's configuration gives distributed.client a level of its own (WARNING), so setting
+    # "distributed" alone left its "Couldn't gather 1 keys, rescheduling" (a worker killed with
+    # a result on its way) as a second stderr line after a stop: once in CI
+    # (test_campaign_on_local_dask_stops[SIGINT]).
+    pytest.importorskip("distributed")
+    names = ["distributed", *(n for n in logging.root.manager.loggerDict
+                              if n.startswith("distributed."))]
+    levels = {n: logging.getLogger(n).level for n in names}
+    assert levels["distributed.client"] == logging.WARNING  # why the parent is not enough
+    try:
+        campaign_cli._stop_dask(None, None, local=False)
+        assert [n for n in names if logging.getLogger(n).isEnabledFor(logging.ERROR)] == []
+    finally:
+        for n, level in levels.items():
+            logging.getLogger(n).setLevel(level)
 
 
 # -- start-up of the stack, the SITL and the autopilot --------------------------------------------

@@ -215,7 +215,12 @@ def _stop_dask(client: Any, cluster: Any, local: bool) -> None:
     import logging
     import multiprocessing
 
-    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+    # "distributed" and each logger below it that Dask's configuration gives a level of its
+    # own (distributed.client: WARNING, whose "Couldn't gather 1 keys, rescheduling" a killed
+    # worker's result would print): a child's own level is not its parent's
+    for name in ["distributed", *logging.root.manager.loggerDict]:
+        if name == "distributed" or name.startswith("distributed."):
+            logging.getLogger(name).setLevel(logging.CRITICAL)
     if local:
         for p in multiprocessing.active_children():  # the local workers
             p.kill()
